@@ -1,0 +1,83 @@
+"""The ``trax-gym`` command.
+
+    trax-gym demo [--profile trax] [--seconds 40] [--seed 0]
+
+``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
+with a small heading controller on odometry (the steering set through the inverse steering
+model), and reports what happened: distance, speed, odometry error against the truth, contacts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from trax_gym.chair import SimChair
+    from trax_gym.maps import load_map
+    from trax_gym.resources import shipped_map
+    from trax_gym.vehicle import load_profile
+
+    profile = load_profile(args.profile)
+    grid = load_map(shipped_map("straight_corridor"))
+    y_ref = 0.9
+    chair = SimChair(grid, profile, start_pose=(0.6, y_ref, 0.0))
+    frame = chair.reset(seed=args.seed)
+    steps = round(args.seconds / chair.control_period)
+    contacts = 0
+    min_range = np.inf
+    started = time.perf_counter()
+    for _ in range(steps):
+        x, y, th = frame.odom_pose
+        if x > 12.0:  # stop before the corridor's end wall
+            u1, u2 = 0.0, 0.0
+        else:
+            phi = float(np.clip(-1.2 * (y - y_ref) - 1.5 * th, -0.5, 0.5))
+            u1, u2 = args.u1, float(profile.steering.u2_for_angle(phi, args.u1))
+        frame = chair.step(u1, u2)
+        contacts += len(chair.truth().contacts)
+        min_range = min(min_range, float(frame.laser_ranges.min()))
+    wall = time.perf_counter() - started
+    truth = chair.truth()
+    err = float(np.hypot(*(frame.odom_pose[:2] - truth.pose[:2])))
+    print(f"trax-gym demo: profile '{profile.name}', map {grid}, seed {args.seed}")
+    print(
+        f"  drove {truth.pose[0] - 0.6:.2f} m down the corridor in {truth.time:.1f} s simulated "
+        f"({truth.time / wall:.0f}x real time, {steps / wall:.0f} control periods/s)"
+    )
+    print(
+        f"  u1 = {args.u1} → steady speed {float(profile.speed.steady_speed(args.u1)):.3f} m/s "
+        f"by the speed model; this drive's speed factor {truth.drive.speed_factor:.3f}"
+    )
+    print(f"  true pose      x={truth.pose[0]:.3f} y={truth.pose[1]:.3f} θ={truth.pose[2]:+.4f}")
+    print(
+        f"  odometry pose  x={frame.odom_pose[0]:.3f} y={frame.odom_pose[1]:.3f} "
+        f"θ={frame.odom_pose[2]:+.4f}  (error {err:.3f} m)"
+    )
+    print(f"  contacts with walls: {contacts}; closest laser return {min_range:.2f} m")
+    print("  (the benchmark replaces this demo once the planner and scenarios exist)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="trax-gym", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="drive the simulated chair down a corridor and report")
+    demo.add_argument("--profile", default="trax", help="vehicle profile name or YAML file")
+    demo.add_argument("--seconds", type=float, default=45.0, help="simulated time [s]")
+    demo.add_argument("--seed", type=int, default=0, help="seed of the drive's randomness")
+    demo.add_argument("--u1", type=float, default=0.15, help="speed control signal [-]")
+    args = parser.parse_args(argv)
+    try:
+        return _demo(args)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"trax-gym: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

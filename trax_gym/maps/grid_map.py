@@ -1,0 +1,200 @@
+"""Grid maps: each cell drivable or not (thesis §5.1), in the ROS map_server conventions.
+
+A :class:`GridMap` holds a cell array with row 0 at the map's *bottom* (smallest y), the
+resolution [m/cell] and the origin pose (x [m], y [m], yaw [rad]) of the lower-left corner of
+cell (0, 0), exactly as map_server's YAML ``origin`` field. Cells are FREE, OCCUPIED or UNKNOWN;
+for driving and for the simulated world, UNKNOWN counts as occupied, and the world ends at the
+map's edge (points outside the map are occupied).
+
+Queries are vectorised over any number of points ``[..., 2]``. The clearance field is the
+Euclidean distance transform of the free space (scipy.ndimage).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cached_property
+
+import numpy as np
+from scipy import ndimage
+
+from trax_gym.config import ConfigError
+
+FREE, OCCUPIED, UNKNOWN = 0, 100, -1
+
+
+class GridMap:
+    """An occupancy grid; read-only after construction.
+
+    Arguments: ``cells`` int8 array [rows, cols] of FREE/OCCUPIED/UNKNOWN (row 0 at the bottom);
+    ``resolution`` [m/cell]; ``origin`` (x, y, yaw) of the lower-left corner of cell (0, 0).
+    """
+
+    def __init__(
+        self,
+        cells: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        *,
+        name: str = "",
+    ):
+        cells = np.asarray(cells)
+        if cells.ndim != 2 or min(cells.shape) < 1:
+            raise ConfigError("must be a non-empty 2-D array", field="cells", value=cells.shape)
+        if not np.isin(cells, (FREE, OCCUPIED, UNKNOWN)).all():
+            raise ConfigError(
+                "values must be FREE (0), OCCUPIED (100) or UNKNOWN (-1)", field="cells"
+            )
+        if not (math.isfinite(resolution) and resolution > 0):
+            raise ConfigError("must be a finite number > 0", field="resolution", value=resolution)
+        if len(origin) != 3 or not all(math.isfinite(float(v)) for v in origin):
+            raise ConfigError(
+                "must be three finite numbers [x, y, yaw]", field="origin", value=origin
+            )
+        self.cells = cells.astype(np.int8, copy=True)
+        self.cells.setflags(write=False)
+        self.resolution = float(resolution)
+        self.origin = tuple(float(v) for v in origin)
+        self.name = name
+        self._cos = math.cos(self.origin[2])
+        self._sin = math.sin(self.origin[2])
+
+    # -- construction helpers -------------------------------------------------------------------
+
+    @classmethod
+    def from_occupancy(
+        cls,
+        occupied: np.ndarray,
+        resolution: float,
+        origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        *,
+        name: str = "",
+    ) -> GridMap:
+        """From a boolean array [rows, cols] (True = occupied), row 0 at the bottom."""
+        occ = np.asarray(occupied, dtype=bool)
+        return cls(np.where(occ, OCCUPIED, FREE), resolution, origin, name=name)
+
+    @classmethod
+    def from_ascii(
+        cls,
+        art: str,
+        resolution: float,
+        origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        *,
+        name: str = "",
+    ) -> GridMap:
+        """From ASCII art, first line at the top.
+
+        ``#`` occupied, ``.`` or space free, ``?`` unknown.
+
+        Lines are padded with free cells to the longest one.
+        """
+        lines = [line for line in art.strip("\n").splitlines()]
+        if not lines:
+            raise ConfigError("ASCII map is empty", field="art")
+        width = max(len(line) for line in lines)
+        table = {"#": OCCUPIED, ".": FREE, " ": FREE, "?": UNKNOWN}
+        cells = np.full((len(lines), width), FREE, dtype=np.int8)
+        for r, line in enumerate(lines):
+            for c, ch in enumerate(line):
+                if ch not in table:
+                    raise ConfigError(
+                        "unknown character in ASCII map (use '#', '.', ' ' or '?')",
+                        field=f"art[line {r + 1}, column {c + 1}]",
+                        value=ch,
+                    )
+                cells[r, c] = table[ch]
+        return cls(cells[::-1], resolution, origin, name=name)
+
+    # -- geometry -------------------------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols)."""
+        return self.cells.shape  # type: ignore[return-value]
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Extent (width along the map's x, height along its y) [m]."""
+        return self.shape[1] * self.resolution, self.shape[0] * self.resolution
+
+    @cached_property
+    def occupied(self) -> np.ndarray:
+        """Boolean [rows, cols]: not drivable (OCCUPIED or UNKNOWN)."""
+        occ = self.cells != FREE
+        occ.setflags(write=False)
+        return occ
+
+    def to_map_frame(self, points: np.ndarray) -> np.ndarray:
+        """World points [..., 2] → map-frame metric coordinates [..., 2] (origin at cell (0,0))."""
+        p = np.asarray(points, dtype=float)
+        dx, dy = p[..., 0] - self.origin[0], p[..., 1] - self.origin[1]
+        return np.stack((self._cos * dx + self._sin * dy, -self._sin * dx + self._cos * dy), -1)
+
+    def to_world(self, map_points: np.ndarray) -> np.ndarray:
+        """Map-frame metric coordinates [..., 2] → world points [..., 2]."""
+        q = np.asarray(map_points, dtype=float)
+        x = self.origin[0] + self._cos * q[..., 0] - self._sin * q[..., 1]
+        y = self.origin[1] + self._sin * q[..., 0] + self._cos * q[..., 1]
+        return np.stack((x, y), -1)
+
+    def cell_index(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row, col, inside) of the cells holding world points [..., 2]."""
+        q = self.to_map_frame(points) / self.resolution
+        col = np.floor(q[..., 0]).astype(np.int64)
+        row = np.floor(q[..., 1]).astype(np.int64)
+        inside = (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])
+        return row, col, inside
+
+    def cell_centres(self) -> np.ndarray:
+        """World coordinates of every cell centre [rows, cols, 2]."""
+        r, c = np.mgrid[0 : self.shape[0], 0 : self.shape[1]]
+        q = np.stack(((c + 0.5) * self.resolution, (r + 0.5) * self.resolution), -1)
+        return self.to_world(q)
+
+    # -- queries --------------------------------------------------------------------------------
+
+    def is_occupied(self, points: np.ndarray) -> np.ndarray:
+        """Boolean [...]: world points [..., 2] on an occupied or unknown cell, or off the map."""
+        row, col, inside = self.cell_index(points)
+        out = np.ones(inside.shape, dtype=bool)
+        out[inside] = self.occupied[row[inside], col[inside]]
+        return out
+
+    @cached_property
+    def clearance_field(self) -> np.ndarray:
+        """Distance [m] from each cell centre to the nearest occupied cell's edge [rows, cols].
+
+        Euclidean distance transform between cell centres minus half a cell (exact for walls
+        along the grid axes); 0 on occupied cells. The map's edge counts as occupied.
+        """
+        padded = np.pad(~self.occupied, 1, constant_values=False)
+        edt = ndimage.distance_transform_edt(padded)[1:-1, 1:-1]
+        field = np.where(self.occupied, 0.0, (edt - 0.5) * self.resolution)
+        field.setflags(write=False)
+        return field
+
+    def clearance(self, points: np.ndarray) -> np.ndarray:
+        """Clearance [m] at world points [..., 2] (the field of their cells; 0 off the map)."""
+        row, col, inside = self.cell_index(points)
+        out = np.zeros(inside.shape)
+        out[inside] = self.clearance_field[row[inside], col[inside]]
+        return out
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, GridMap):
+            return NotImplemented
+        return (
+            self.resolution == other.resolution
+            and self.origin == other.origin
+            and np.array_equal(self.cells, other.cells)
+        )
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        w, h = self.size
+        return (
+            f"GridMap({self.name or 'unnamed'}: {self.shape[1]}x{self.shape[0]} cells, "
+            f"{self.resolution} m/cell, {w:.2f} m x {h:.2f} m, origin {self.origin})"
+        )

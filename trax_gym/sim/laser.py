@@ -1,0 +1,215 @@
+"""The 180° laser: 181 ranges by compiled ray marching on the map's distance field.
+
+Each beam walks the occupancy grid cell by cell (Amanatides–Woo traversal) and finds the exact
+entry into the first occupied cell; wherever the clearance field guarantees free space ahead it
+jumps by that distance instead, so open rooms cost a few steps per beam. Unmapped obstacles
+(circles and polygon edges) are intersected analytically and the nearer hit wins. The chair
+itself is in neither, so it never sees itself. Noise and phantom returns (§1.4) are added from
+the generator passed in.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from trax_gym.maps.grid_map import GridMap
+from trax_gym.vehicle.profile import LaserSpec
+
+_NUDGE = 1e-9  # [cells] past a cell boundary, so the next cell is the one entered
+_JUMP_MIN = 2.0  # [cells] of guaranteed clearance before jumping instead of stepping
+
+
+@njit(cache=True)
+def _march(occupied, safe, gx, gy, dx, dy, t_max):
+    """Distance [cells] along unit ray (dx, dy) from grid point (gx, gy) to the first occupied
+    cell or the map's edge; t_max if none is met before it."""
+    rows, cols = occupied.shape
+    t = 0.0
+    while t < t_max:
+        x = gx + t * dx
+        y = gy + t * dy
+        col = math.floor(x)
+        row = math.floor(y)
+        if row < 0 or row >= rows or col < 0 or col >= cols or occupied[row, col]:
+            return t
+        s = safe[row, col]
+        if s >= _JUMP_MIN:
+            t += s
+            continue
+        tx = ((col + 1.0 - x) / dx if dx > 0.0 else (col - x) / dx) if dx != 0.0 else np.inf
+        ty = ((row + 1.0 - y) / dy if dy > 0.0 else (row - y) / dy) if dy != 0.0 else np.inf
+        t += min(tx, ty) + _NUDGE
+    return t_max
+
+
+@njit(cache=True)
+def _ray_circle(ox, oy, dx, dy, cx, cy, r):
+    """Smallest t ≥ 0 [m] at which the ray meets the circle, or inf."""
+    fx, fy = ox - cx, oy - cy
+    b = fx * dx + fy * dy
+    c = fx * fx + fy * fy - r * r
+    if c <= 0.0:
+        return 0.0  # the laser is inside the obstacle
+    disc = b * b - c
+    if disc < 0.0:
+        return np.inf
+    t = -b - math.sqrt(disc)
+    return t if t >= 0.0 else np.inf
+
+
+@njit(cache=True)
+def _ray_segment(ox, oy, dx, dy, x1, y1, x2, y2):
+    """t ≥ 0 [m] at which the ray crosses the segment, or inf."""
+    ex, ey = x2 - x1, y2 - y1
+    den = dx * ey - dy * ex
+    if den == 0.0:
+        return np.inf
+    wx, wy = x1 - ox, y1 - oy
+    t = (wx * ey - wy * ex) / den
+    u = (wx * dy - wy * dx) / den
+    if t >= 0.0 and 0.0 <= u <= 1.0:
+        return t
+    return np.inf
+
+
+@njit(cache=True)
+def scan_kernel(
+    occupied,
+    safe,
+    resolution,
+    map_x,
+    map_y,
+    map_cos,
+    map_sin,
+    ox,
+    oy,
+    heading,
+    angles,
+    max_range,
+    circles,
+    segments,
+    noise_std,
+    phantom_probability,
+    normals,
+    uniforms,
+    out,
+):
+    """Ranges [m] of all beams from laser pose (ox, oy, heading) into ``out``.
+
+    Per beam i, a return (range < max_range) gets ``noise_std · normals[i]`` added (clipped to
+    [0, max_range]); if ``uniforms[i] < phantom_probability`` the beam reads a phantom at
+    ``uniforms[i] / phantom_probability`` of its range instead (given the trigger, that ratio is
+    itself uniform on [0, 1), so one draw serves both).
+    """
+    # Laser origin in the map's grid frame.
+    qx = (map_cos * (ox - map_x) + map_sin * (oy - map_y)) / resolution
+    qy = (-map_sin * (ox - map_x) + map_cos * (oy - map_y)) / resolution
+    t_max = max_range / resolution
+    for i in range(angles.shape[0]):
+        a = heading + angles[i]
+        dx, dy = math.cos(a), math.sin(a)
+        gdx = map_cos * dx + map_sin * dy
+        gdy = -map_sin * dx + map_cos * dy
+        r = _march(occupied, safe, qx, qy, gdx, gdy, t_max) * resolution
+        for k in range(circles.shape[0]):
+            r = min(r, _ray_circle(ox, oy, dx, dy, circles[k, 0], circles[k, 1], circles[k, 2]))
+        for k in range(segments.shape[0]):
+            s = segments[k]
+            r = min(r, _ray_segment(ox, oy, dx, dy, s[0], s[1], s[2], s[3]))
+        r = min(r, max_range)
+        if noise_std > 0.0 and r < max_range:
+            r = min(max(r + noise_std * normals[i], 0.0), max_range)
+        if uniforms[i] < phantom_probability:
+            r *= uniforms[i] / phantom_probability
+        out[i] = r
+
+
+class Laser:
+    """A laser scanner over one grid map. ``scan`` is cheap; construction prepares the fields.
+
+    Noise comes from the generator given to :meth:`seed`, drawn in blocks of ``block`` scans
+    (one NumPy call per block instead of three per scan); the same generator gives the same
+    scans.
+    """
+
+    def __init__(self, grid: GridMap, spec: LaserSpec, *, block: int = 64):
+        self.grid, self.spec = grid, spec
+        self._occupied = np.ascontiguousarray(grid.occupied, dtype=np.bool_)
+        # Conservative free distance [cells] from any point of a cell: clearance at the centre
+        # minus the centre-to-corner distance.
+        self._safe = np.ascontiguousarray(grid.clearance_field / grid.resolution - math.sqrt(0.5))
+        self._angles = spec.angles
+        self._no_circles = np.zeros((0, 3))
+        self._no_segments = np.zeros((0, 4))
+        self._block = block
+        n = spec.beams
+        self._zeros = np.zeros(n, dtype=np.float32)
+        self._ones = np.ones(n, dtype=np.float32)  # uniforms of 1 never trigger a phantom
+        self._rng: np.random.Generator | None = None
+        self._noisy = spec.range_noise_std > 0.0 or spec.phantom_probability > 0.0
+        self._next = block
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Beam angles relative to the laser axis [rad]."""
+        return self._angles
+
+    def seed(self, rng: np.random.Generator) -> None:
+        """Use ``rng`` for the noise of the following scans."""
+        self._rng = rng
+        self._next = self._block
+
+    def _noise_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self._noisy:
+            return self._zeros, self._ones
+        if self._rng is None:
+            raise RuntimeError("Laser.scan() with noise before Laser.seed()")
+        if self._next >= self._block:
+            shape = (self._block, self.spec.beams)
+            self._normals = self._rng.standard_normal(shape, dtype=np.float32)
+            self._uniforms = self._rng.random(shape, dtype=np.float32)
+            self._next = 0
+        i = self._next
+        self._next += 1
+        return self._normals[i], self._uniforms[i]
+
+    def _run(self, pose, circles, segments, noise, out) -> np.ndarray:
+        if out is None:
+            out = np.empty(self._angles.shape[0])
+        g, spec = self.grid, self.spec
+        scan_kernel(
+            self._occupied,
+            self._safe,
+            g.resolution,
+            g.origin[0],
+            g.origin[1],
+            g._cos,
+            g._sin,
+            float(pose[0]),
+            float(pose[1]),
+            float(pose[2]),
+            self._angles,
+            spec.max_range,
+            self._no_circles if circles is None else circles,
+            self._no_segments if segments is None else segments,
+            spec.range_noise_std if noise else 0.0,
+            spec.phantom_probability if noise else 0.0,
+            *(self._noise_rows() if noise else (self._zeros, self._ones)),
+            out,
+        )
+        return out
+
+    def true_ranges(self, pose, circles=None, segments=None, out=None) -> np.ndarray:
+        """Noise-free ranges [m] from laser pose (x, y, heading) in the world frame.
+
+        ``circles`` [k, 3] (cx, cy, r) and ``segments`` [m, 4] (x1, y1, x2, y2) are the unmapped
+        obstacles, in metres.
+        """
+        return self._run(pose, circles, segments, False, out)
+
+    def scan(self, pose, circles=None, segments=None, out=None) -> np.ndarray:
+        """Measured ranges [m]: true ranges with noise and phantom returns (§1.4)."""
+        return self._run(pose, circles, segments, True, out)
