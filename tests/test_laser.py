@@ -10,8 +10,9 @@ from trax_gym.maps import GridMap
 from trax_gym.sim import Laser
 
 
-def reference_ranges(grid: GridMap, pose, angles, max_range):
-    """Plain reference: the ray against every occupied cell square and the map's edge (slabs)."""
+def reference_ranges(grid: GridMap, pose, angles, max_range, circles=(), segments=()):
+    """Plain reference: the ray against every occupied cell square and the map's edge (slabs),
+    every circle and every segment."""
     rows, cols = np.nonzero(grid.occupied)
     res = grid.resolution
     ox, oy = grid.to_map_frame(np.array(pose[:2]))
@@ -29,7 +30,20 @@ def reference_ranges(grid: GridMap, pose, angles, max_range):
         # the edge of the map
         w, h = grid.size
         edges = [(w - ox) / dx if dx > 0 else -ox / dx, (h - oy) / dy if dy > 0 else -oy / dy]
-        out.append(min(t, *[e for e in edges if e >= 0], max_range))
+        t = min(t, *[e for e in edges if e >= 0], max_range)
+        ux, uy = math.cos(a), math.sin(a)
+        for cx, cy, r in circles:  # |o + t u − c|² = r², smallest t ≥ 0
+            b = (pose[0] - cx) * ux + (pose[1] - cy) * uy
+            c = (pose[0] - cx) ** 2 + (pose[1] - cy) ** 2 - r * r
+            if b * b - c >= 0 and -b - math.sqrt(b * b - c) >= 0:
+                t = min(t, -b - math.sqrt(b * b - c))
+        for x1, y1, x2, y2 in segments:  # o + t u = p1 + s (p2 − p1)
+            m = np.array([[ux, x1 - x2], [uy, y1 - y2]])
+            if abs(np.linalg.det(m)) > 1e-12:
+                tt, ss = np.linalg.solve(m, [x1 - pose[0], y1 - pose[1]])
+                if tt >= 0 and 0 <= ss <= 1:
+                    t = min(t, tt)
+        out.append(t)
     return np.array(out)
 
 

@@ -29,7 +29,7 @@ def _demo(args: argparse.Namespace) -> int:
     frame = chair.reset(seed=args.seed)
     steps = round(args.seconds / chair.control_period)
     contacts = 0
-    min_range = np.inf
+    closest = []
     started = time.perf_counter()
     for _ in range(steps):
         x, y, th = frame.odom_pose
@@ -40,7 +40,7 @@ def _demo(args: argparse.Namespace) -> int:
             u1, u2 = args.u1, float(profile.steering.u2_for_angle(phi, args.u1))
         frame = chair.step(u1, u2)
         contacts += len(chair.truth().contacts)
-        min_range = min(min_range, float(frame.laser_ranges.min()))
+        closest.append(float(frame.laser_ranges.min()))
     wall = time.perf_counter() - started
     truth = chair.truth()
     err = float(np.hypot(*(frame.odom_pose[:2] - truth.pose[:2])))
@@ -58,7 +58,10 @@ def _demo(args: argparse.Namespace) -> int:
         f"  odometry pose  x={frame.odom_pose[0]:.3f} y={frame.odom_pose[1]:.3f} "
         f"θ={frame.odom_pose[2]:+.4f}  (error {err:.3f} m)"
     )
-    print(f"  contacts with walls: {contacts}; closest laser return {min_range:.2f} m")
+    print(
+        f"  contacts with walls: {contacts}; nearest laser return, median over the scans: "
+        f"{np.median(closest):.2f} m"
+    )
     print("  (the benchmark replaces this demo once the planner and scenarios exist)")
     return 0
 

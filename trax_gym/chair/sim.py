@@ -132,6 +132,13 @@ class SimChair(Chair):
         self._u = validate_controls(u1, u2)
 
     def advance(self) -> SensorFrame:
+        velocity = self.advance_world()
+        self._frame = self._make_frame(self.world.time, velocity)
+        return self._frame
+
+    def advance_world(self) -> np.ndarray:
+        """The physics half of :meth:`advance`: one control period of controller, world and
+        encoders, without the laser scan. Returns the odometry velocity (V, ω) of the period."""
         if self._rng_drive is None:
             raise RuntimeError("SimChair.advance() before reset()")
         u1, u2 = self._u
@@ -166,8 +173,7 @@ class SimChair(Chair):
             self._odom,
         )
         period = n * dt
-        self._frame = self._make_frame(world.time, np.array([s_odo / period, dth_odo / period]))
-        return self._frame
+        return np.array([s_odo / period, dth_odo / period])
 
     # -- sensors and truth -----------------------------------------------------------------------
 

@@ -19,7 +19,7 @@ from trax_gym.maps.grid_map import GridMap
 from trax_gym.vehicle.profile import LaserSpec
 
 _NUDGE = 1e-9  # [cells] past a cell boundary, so the next cell is the one entered
-_JUMP_MIN = 2.0  # [cells] of guaranteed clearance before jumping instead of stepping
+_JUMP_MIN = 0.5  # [cells] of guaranteed clearance before jumping instead of stepping
 
 
 @njit(cache=True)
@@ -76,6 +76,20 @@ def _ray_segment(ox, oy, dx, dy, x1, y1, x2, y2):
 
 
 @njit(cache=True)
+def _beam_window(rel_lo, rel_hi, a0, da, n):
+    """Beam indices [i_lo, i_hi] whose angles (a0 + i·da, relative to the heading) fall inside
+    the relative angle interval [rel_lo, rel_hi]; empty when i_lo > i_hi."""
+    i_lo = max(0, math.ceil((rel_lo - a0) / da - 1e-9))
+    i_hi = min(n - 1, math.floor((rel_hi - a0) / da + 1e-9))
+    return i_lo, i_hi
+
+
+@njit(cache=True)
+def _wrap(a):
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(cache=True)
 def scan_kernel(
     occupied,
     safe,
@@ -99,27 +113,53 @@ def scan_kernel(
 ):
     """Ranges [m] of all beams from laser pose (ox, oy, heading) into ``out``.
 
+    ``angles`` must be evenly spaced. The map is ray-marched for every beam; each obstacle is
+    intersected only with the beams inside its angular extent as seen from the laser.
     Per beam i, a return (range < max_range) gets ``noise_std · normals[i]`` added (clipped to
     [0, max_range]); if ``uniforms[i] < phantom_probability`` the beam reads a phantom at
     ``uniforms[i] / phantom_probability`` of its range instead (given the trigger, that ratio is
     itself uniform on [0, 1), so one draw serves both).
     """
+    n = angles.shape[0]
+    a0 = angles[0]
+    da = (angles[n - 1] - a0) / (n - 1)
     # Laser origin in the map's grid frame.
     qx = (map_cos * (ox - map_x) + map_sin * (oy - map_y)) / resolution
     qy = (-map_sin * (ox - map_x) + map_cos * (oy - map_y)) / resolution
     t_max = max_range / resolution
-    for i in range(angles.shape[0]):
+    for i in range(n):
         a = heading + angles[i]
         dx, dy = math.cos(a), math.sin(a)
         gdx = map_cos * dx + map_sin * dy
         gdy = -map_sin * dx + map_cos * dy
-        r = _march(occupied, safe, qx, qy, gdx, gdy, t_max) * resolution
-        for k in range(circles.shape[0]):
-            r = min(r, _ray_circle(ox, oy, dx, dy, circles[k, 0], circles[k, 1], circles[k, 2]))
-        for k in range(segments.shape[0]):
-            s = segments[k]
-            r = min(r, _ray_segment(ox, oy, dx, dy, s[0], s[1], s[2], s[3]))
-        r = min(r, max_range)
+        out[i] = min(_march(occupied, safe, qx, qy, gdx, gdy, t_max) * resolution, max_range)
+    for k in range(circles.shape[0]):
+        cx, cy, r = circles[k, 0], circles[k, 1], circles[k, 2]
+        d = math.hypot(cx - ox, cy - oy)
+        if d - r >= max_range:
+            continue
+        centre = _wrap(math.atan2(cy - oy, cx - ox) - heading)
+        half = math.asin(r / d) if d > r else math.pi
+        i_lo, i_hi = (0, n - 1) if d <= r else _beam_window(centre - half, centre + half, a0, da, n)
+        for i in range(i_lo, i_hi + 1):
+            a = heading + angles[i]
+            out[i] = min(out[i], _ray_circle(ox, oy, math.cos(a), math.sin(a), cx, cy, r))
+    for k in range(segments.shape[0]):
+        s = segments[k]
+        r1 = _wrap(math.atan2(s[1] - oy, s[0] - ox) - heading)
+        r2 = _wrap(math.atan2(s[3] - oy, s[2] - ox) - heading)
+        lo, hi = min(r1, r2), max(r1, r2)
+        if hi - lo > math.pi:  # the segment passes behind the laser: test every beam
+            i_lo, i_hi = 0, n - 1
+        else:
+            i_lo, i_hi = _beam_window(lo, hi, a0, da, n)
+        for i in range(i_lo, i_hi + 1):
+            a = heading + angles[i]
+            out[i] = min(
+                out[i], _ray_segment(ox, oy, math.cos(a), math.sin(a), s[0], s[1], s[2], s[3])
+            )
+    for i in range(n):
+        r = out[i]
         if noise_std > 0.0 and r < max_range:
             r = min(max(r + noise_std * normals[i], 0.0), max_range)
         if uniforms[i] < phantom_probability:

@@ -9,9 +9,9 @@ Metres, kilograms and seconds throughout; pixels exist only in the renderer.
   model describes), with the footprint as its shape. Each physics step the simulator sets its
   velocity so that, unobstructed, it lands exactly where the tricycle arc (2.15) ends; contacts
   with walls and obstacles then stop or deflect it, as pymunk resolves them. (The command
-  enters in pymunk's velocity update, so the chassis follows it one physics step late.)
-- Obstacles (boxes, circles): static when fixed; dynamic with floor friction (velocity damping)
-  when movable, so the chair can push them.
+  drives the chassis through bounded joints, so it follows one physics step late.)
+- Obstacles (boxes, circles): static when fixed; dynamic with floor friction (the space's
+  velocity damping) when movable, so the chair can push them.
 - Contacts of the chair are collected after every step with where (world point) and when.
 """
 
@@ -31,6 +31,11 @@ CHAIR_MASS = 150.0
 """Chair with its computer and laser [kg]; assumed (a Trax weighs about 120 kg)."""
 FLOOR_DAMPING = 0.02
 """Fraction of a movable obstacle's velocity left after one second of sliding [-]; assumed."""
+DRIVE_FORCE = 2.0e5
+"""Largest force the drive joint applies to the chassis [N]: enough to follow any commanded
+change of speed within one physics step, bounded so that contacts can stop it."""
+DRIVE_TORQUE = 2.0e5
+"""Largest torque the drive joint applies to the chassis [N m] (as above)."""
 
 
 @dataclass(frozen=True)
@@ -135,12 +140,22 @@ class World:
         self.chair_shape = pymunk.Poly(self.chair_body, pts)
         self.chair_shape.friction = 0.5
         self.chair_shape.collision_type = self.CHAIR
-        self.chair_body.velocity_func = self._drive_velocity
-        self._command = (0.0, 0.0, 0.0)
+        # The drive: a kinematic control body whose velocity is set each step, joined to the
+        # chassis by a pivot (velocity of the rear-axle middle) and a gear (yaw rate) with
+        # bounded force and no position correction — pymunk's top-down vehicle idiom. The
+        # contact solver can overrule them at a wall; no Python callback runs inside a step.
+        self.control_body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        pivot = pymunk.PivotJoint(self.control_body, self.chair_body, (0.0, 0.0), (0.0, 0.0))
+        gear = pymunk.GearJoint(self.control_body, self.chair_body, 0.0, 1.0)
+        for joint, limit in ((pivot, DRIVE_FORCE), (gear, DRIVE_TORQUE)):
+            joint.max_bias = 0.0
+            joint.max_force = limit
+        self.space.add(self.control_body, pivot, gear)
+        self.space.damping = FLOOR_DAMPING
         self.space.add(self.chair_body, self.chair_shape)
         self.obstacles: tuple[Obstacle, ...] = ()
         self._any_movable = False
-        self._fixed_geometry = None
+        self._outlines = None
         self._obstacle_bodies: list[pymunk.Body] = []
         self._obstacle_shapes: list[pymunk.Shape] = []
         self._shape_label: dict[pymunk.Shape, str] = {}
@@ -187,22 +202,20 @@ class World:
             self._shape_label[shape] = f"obstacle:{i}"
         self.obstacles = tuple(obstacles)
         self._any_movable = any(ob.movable for ob in obstacles)
-        self._fixed_geometry: tuple[np.ndarray, np.ndarray] | None = None
+        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
         self.chair_body.position = (float(pose[0]), float(pose[1]))
         self.chair_body.angle = float(pose[2])
         self.chair_body.velocity = (0.0, 0.0)
         self.chair_body.angular_velocity = 0.0
-        self._command = (0.0, 0.0, 0.0)
+        self.control_body.velocity = (0.0, 0.0)
+        self.control_body.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(self.chair_body)
         self.time = 0.0
         self.contacts = []
 
     def _make_obstacle(self, ob: Obstacle) -> tuple[pymunk.Body, pymunk.Shape]:
-        if ob.movable:
-            body = pymunk.Body()
-            body.velocity_func = _floor_friction
-        else:
-            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        # A movable obstacle is slowed by the space's damping (floor friction).
+        body = pymunk.Body() if ob.movable else pymunk.Body(body_type=pymunk.Body.STATIC)
         body.position = (ob.x, ob.y)
         body.angle = ob.yaw
         if ob.kind == "box":
@@ -224,22 +237,21 @@ class World:
 
     def step(self, dx: float, dy: float, dtheta: float, dt: float) -> None:
         """Drive the chair by the body-frame displacement (dx, dy) [m] and turn dθ [rad] over
-        the next step of dt [s], unless something stops it; record its contacts.
+        one step of dt [s], unless something stops it; record its contacts.
 
-        The command is set inside pymunk's velocity update (after this step's position
-        update, before its contact solve), so the solver can stop the chair at a wall; the
-        chassis therefore follows the commands one physics step late.
+        pymunk moves bodies before it solves the joints and contacts of a step, so the command
+        set now moves the chassis during the next step, from the heading that step starts at
+        (predicted from the current yaw rate): the chassis follows one physics step late.
         """
-        self._command = (dx / dt, dy / dt, dtheta / dt)
+        body = self.chair_body
+        heading = body.angle + body.angular_velocity * dt
+        c, s = math.cos(heading), math.sin(heading)
+        control = self.control_body
+        control.velocity = ((c * dx - s * dy) / dt, (s * dx + c * dy) / dt)
+        control.angular_velocity = dtheta / dt
         self.space.step(dt)
         self.time += dt
-        self.chair_body.each_arbiter(self._record_contact)
-
-    def _drive_velocity(self, body: pymunk.Body, gravity, damping: float, dt: float) -> None:
-        vx, vy, omega = self._command
-        c, s = math.cos(body.angle), math.sin(body.angle)
-        body.velocity = (c * vx - s * vy, s * vx + c * vy)
-        body.angular_velocity = omega
+        body.each_arbiter(self._record_contact)
 
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
         a, b = arbiter.shapes
@@ -264,42 +276,44 @@ class World:
     def obstacle_geometry(self) -> tuple[np.ndarray, np.ndarray]:
         """Current obstacle outlines for the laser: circles [k, 3], segments [m, 4] [m].
 
-        Fixed obstacles' outlines are computed once per reset; movable ones each call.
+        The arrays are allocated and filled at reset; each call updates only the rows of
+        movable obstacles, in place.
         """
-        if self._fixed_geometry is None:
-            self._fixed_geometry = self._outlines(fixed=True)
-        if not self._any_movable:
-            return self._fixed_geometry
-        circles, segments = self._outlines(fixed=False)
-        return (
-            np.concatenate((self._fixed_geometry[0], circles)),
-            np.concatenate((self._fixed_geometry[1], segments)),
-        )
+        if self._outlines is None:
+            n_circles = sum(ob.kind == "circle" for ob in self.obstacles)
+            self._outlines = (
+                np.zeros((n_circles, 3)),
+                np.zeros((4 * (len(self.obstacles) - n_circles), 4)),
+            )
+            self._write_outlines(movable_only=False)
+        elif self._any_movable:
+            self._write_outlines(movable_only=True)
+        return self._outlines
 
-    def _outlines(self, *, fixed: bool) -> tuple[np.ndarray, np.ndarray]:
-        circles, segments = [], []
+    def _write_outlines(self, *, movable_only: bool) -> None:
+        circles, segments = self._outlines
+        i_c = i_s = 0
         for ob, body in zip(self.obstacles, self._obstacle_bodies):
-            if ob.movable == fixed:
-                continue
-            x, y, a = body.position.x, body.position.y, body.angle
+            update = ob.movable or not movable_only
             if ob.kind == "circle":
-                circles.append((x, y, ob.radius))
+                if update:
+                    circles[i_c] = body.position.x, body.position.y, ob.radius
+                i_c += 1
                 continue
-            c, s = math.cos(a), math.sin(a)
-            v = ob.vertices()
-            w = np.stack((x + c * v[:, 0] - s * v[:, 1], y + s * v[:, 0] + c * v[:, 1]), -1)
-            segments.extend(np.concatenate((w, np.roll(w, -1, axis=0)), axis=1))
-        return (
-            np.array(circles, dtype=float).reshape(-1, 3),
-            np.array(segments, dtype=float).reshape(-1, 4),
-        )
+            if update:
+                x, y, a = body.position.x, body.position.y, body.angle
+                c, s = math.cos(a), math.sin(a)
+                hl, hw = 0.5 * ob.length, 0.5 * ob.width
+                corners = [
+                    (x + c * u - s * v, y + s * u + c * v)
+                    for u, v in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))
+                ]
+                for j in range(4):
+                    segments[i_s + j] = (*corners[j], *corners[(j + 1) % 4])
+            i_s += 4
 
     def obstacle_poses(self) -> np.ndarray:
         """Current obstacle poses [k, 3] (x, y, yaw)."""
         return np.array(
             [(b.position.x, b.position.y, b.angle) for b in self._obstacle_bodies], dtype=float
         ).reshape(-1, 3)
-
-
-def _floor_friction(body: pymunk.Body, gravity, damping: float, dt: float) -> None:
-    pymunk.Body.update_velocity(body, gravity, FLOOR_DAMPING**dt, dt)
