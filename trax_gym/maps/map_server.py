@@ -80,7 +80,8 @@ def load_map(path: str | Path) -> GridMap:
         raise exc.located(source=src) from None
 
     cells = _classify(pixels, bool(negate), occ_t, free_t, mode)
-    return GridMap(cells[::-1], resolution, tuple(float(v) for v in origin), name=path.stem)
+    x, y, yaw = (float(v) for v in origin)
+    return GridMap(cells[::-1], resolution, (x, y, yaw), name=path.stem)
 
 
 def save_map(grid: GridMap, path: str | Path, *, image_format: str = "pgm") -> Path:
@@ -130,8 +131,8 @@ def _read_image(image_path: Path) -> np.ndarray:
                 peak = 65535.0 if arr.max(initial=0) > 255 else 255.0
                 return arr * (255.0 / peak)
             if img.mode in ("RGBA", "LA", "PA"):
-                img = img.convert("RGBA" if img.mode != "LA" else "LA")
-                arr = np.asarray(img, dtype=float)[..., :-1]
+                with_alpha = img.convert("RGBA" if img.mode != "LA" else "LA")
+                arr = np.asarray(with_alpha, dtype=float)[..., :-1]
             else:
                 arr = np.asarray(img.convert("RGB") if img.mode == "P" else img, dtype=float)
     except (OSError, ValueError) as exc:

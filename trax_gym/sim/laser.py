@@ -220,6 +220,7 @@ class Laser:
         if out is None:
             out = np.empty(self._angles.shape[0])
         g, spec = self.grid, self.spec
+        normals, uniforms = self._noise_rows() if noise else (self._zeros, self._ones)
         scan_kernel(
             self._occupied,
             self._safe,
@@ -237,7 +238,8 @@ class Laser:
             self._no_segments if segments is None else segments,
             spec.range_noise_std if noise else 0.0,
             spec.phantom_probability if noise else 0.0,
-            *(self._noise_rows() if noise else (self._zeros, self._ones)),
+            normals,
+            uniforms,
             out,
         )
         return out

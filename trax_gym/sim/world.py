@@ -88,6 +88,11 @@ class Contact:
     """'wall' or 'obstacle:<index>'."""
 
 
+def _points(xy: np.ndarray) -> list[tuple[float, float]]:
+    """Vertices as pymunk wants them."""
+    return [(float(x), float(y)) for x, y in np.asarray(xy, dtype=float)]
+
+
 def merge_rectangles(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
     """Cover the occupied cells with few rectangles (row0, row1, col0, col1), end-exclusive.
 
@@ -132,7 +137,7 @@ class World:
         # The body's origin and centre of gravity are the rear-axle middle, the point the
         # tricycle model moves; mass and moment are set on the body (a shape with mass would
         # move the centre of gravity to the footprint's centroid).
-        pts = [tuple(map(float, p)) for p in footprint]
+        pts = _points(footprint)
         centroid = np.mean(np.asarray(footprint, dtype=float), axis=0)
         moment = pymunk.moment_for_poly(CHAIR_MASS, pts) + CHAIR_MASS * float(centroid @ centroid)
         self.chair_body = pymunk.Body(mass=CHAIR_MASS, moment=moment)
@@ -155,7 +160,7 @@ class World:
         self.space.add(self.chair_body, self.chair_shape)
         self.obstacles: tuple[Obstacle, ...] = ()
         self._any_movable = False
-        self._outlines = None
+        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
         self._obstacle_bodies: list[pymunk.Body] = []
         self._obstacle_shapes: list[pymunk.Shape] = []
         self._shape_label: dict[pymunk.Shape, str] = {}
@@ -180,7 +185,7 @@ class World:
         boxes += [(-t, 0, -t, w + t), (h, h + t, -t, w + t), (0, h, -t, 0), (0, h, w, w + t)]
         for y0, y1, x0, x1 in boxes:
             corners = grid.to_world(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]))
-            shape = pymunk.Poly(body, [tuple(map(float, c)) for c in corners])
+            shape = pymunk.Poly(body, _points(corners))
             shape.friction = 0.5
             shape.collision_type = self.WALL
             shapes.append(shape)
@@ -202,7 +207,7 @@ class World:
             self._shape_label[shape] = f"obstacle:{i}"
         self.obstacles = tuple(obstacles)
         self._any_movable = any(ob.movable for ob in obstacles)
-        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
+        self._outlines = None
         self.chair_body.position = (float(pose[0]), float(pose[1]))
         self.chair_body.angle = float(pose[2])
         self.chair_body.velocity = (0.0, 0.0)
@@ -219,7 +224,7 @@ class World:
         body.position = (ob.x, ob.y)
         body.angle = ob.yaw
         if ob.kind == "box":
-            shape: pymunk.Shape = pymunk.Poly(body, [tuple(map(float, v)) for v in ob.vertices()])
+            shape: pymunk.Shape = pymunk.Poly(body, _points(ob.vertices()))
         else:
             shape = pymunk.Circle(body, ob.radius)
         shape.friction = 0.5
@@ -291,6 +296,7 @@ class World:
         return self._outlines
 
     def _write_outlines(self, *, movable_only: bool) -> None:
+        assert self._outlines is not None
         circles, segments = self._outlines
         i_c = i_s = 0
         for ob, body in zip(self.obstacles, self._obstacle_bodies):
