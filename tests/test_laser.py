@@ -112,3 +112,16 @@ def test_noise_and_phantoms_are_seeded_and_bounded(trax):
     assert np.all((scans[0] >= 0) & (scans[0] <= trax.laser.max_range))
     phantoms = err < -5 * trax.laser.range_noise_std
     assert 0 < phantoms.sum() < 0.01 * phantoms.size
+
+
+@pytest.mark.timeout(20)  # a hang guard: rays along cell boundaries once stalled the walk
+@pytest.mark.parametrize("heading", [0.0, math.pi / 2, -math.pi / 2, math.pi, math.pi / 4])
+def test_rays_along_cell_boundaries(ideal, heading):
+    g = room(120, 100, 0.05)
+    laser = Laser(g, ideal.laser)
+    pose = (3.0, 2.5, heading)  # on cell corners; axis-aligned beams run along boundaries
+    np.testing.assert_allclose(
+        laser.true_ranges(pose),
+        reference_ranges(g, pose, laser.angles, ideal.laser.max_range),
+        atol=1e-6,
+    )

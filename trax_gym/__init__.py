@@ -1,3 +1,7 @@
 """trax-gym: a simulator and benchmark for the Permobil Trax UGV in narrow passages."""
 
 __version__ = "0.1.0"
+
+from trax_gym.envs.registry import register_envs as _register_envs
+
+_register_envs()

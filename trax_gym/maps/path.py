@@ -154,3 +154,40 @@ class GlobalPath:
         d = p - start
         c, s = np.cos(th), np.sin(th)
         return c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]
+
+    def distance_to_segment(self, points, segment) -> np.ndarray:
+        """Distance [m] from points [..., 2] to the line segment(s) i (clamped to its ends)."""
+        along, dl = self.segment_coordinates(points, segment)
+        length = self.segment_lengths[np.asarray(segment)]
+        over = np.where(along < 0, -along, np.where(along > length, along - length, 0.0))
+        return np.hypot(over, dl)
+
+    def switch_segment(self, segment: int, point) -> int:
+        """The segment to follow from ``point`` [2] when following ``segment`` (thesis §5.2).
+
+        Switch to the next segment (a) when inside the circle of the checkpoint that ends the
+        current one, or (b) when closer to the next segment than to the current one (needed
+        when an obstacle stands in front of a checkpoint, Fig. 5.1); repeat while a rule holds.
+        The last segment is never left.
+        """
+        p = np.asarray(point, dtype=float)
+        while segment < self.n_segments - 1:
+            end = self.checkpoints[segment + 1]
+            inside = math.hypot(p[0] - end.x, p[1] - end.y) <= end.radius
+            closer = self.distance_to_segment(p, segment + 1) < self.distance_to_segment(p, segment)
+            if not (inside or closer):
+                break
+            segment += 1
+        return segment
+
+    def reached_goal(self, point) -> bool:
+        """Whether ``point`` [2] is inside the last checkpoint's circle."""
+        goal = self.checkpoints[-1]
+        return math.hypot(point[0] - goal.x, point[1] - goal.y) <= goal.radius
+
+    def arc_length(self, segment: int, point) -> float:
+        """Progress coordinate [m]: length of the segments before ``segment`` plus the distance
+        along it of ``point``'s projection, clamped to the segment."""
+        along, _ = self.segment_coordinates(np.asarray(point, dtype=float), segment)
+        done = float(self.segment_lengths[:segment].sum())
+        return done + float(np.clip(along, 0.0, self.segment_lengths[segment]))

@@ -18,15 +18,23 @@ from numba import njit
 from trax_gym.maps.grid_map import GridMap
 from trax_gym.vehicle.profile import LaserSpec
 
-_NUDGE = 1e-9  # [cells] past a cell boundary, so the next cell is the one entered
 _JUMP_MIN = 0.5  # [cells] of guaranteed clearance before jumping instead of stepping
 
 
 @njit(cache=True)
 def _march(occupied, safe, gx, gy, dx, dy, t_max):
     """Distance [cells] along unit ray (dx, dy) from grid point (gx, gy) to the first occupied
-    cell or the map's edge; t_max if none is met before it."""
+    cell or the map's edge; t_max if none is met before it.
+
+    Where the clearance field guarantees ``safe[row, col]`` cells of free space around any point
+    of the current cell, jump by that much; elsewhere walk cell by cell with integer indices
+    (Amanatides–Woo), which is exact and cannot stall on a cell boundary.
+    """
     rows, cols = occupied.shape
+    step_c = 1 if dx > 0.0 else -1
+    step_r = 1 if dy > 0.0 else -1
+    delta_x = abs(1.0 / dx) if dx != 0.0 else np.inf
+    delta_y = abs(1.0 / dy) if dy != 0.0 else np.inf
     t = 0.0
     while t < t_max:
         x = gx + t * dx
@@ -39,9 +47,26 @@ def _march(occupied, safe, gx, gy, dx, dy, t_max):
         if s >= _JUMP_MIN:
             t += s
             continue
-        tx = ((col + 1.0 - x) / dx if dx > 0.0 else (col - x) / dx) if dx != 0.0 else np.inf
-        ty = ((row + 1.0 - y) / dy if dy > 0.0 else (row - y) / dy) if dy != 0.0 else np.inf
-        t += min(tx, ty) + _NUDGE
+        # Walk the cells until a wall, the range, or open space to jump through.
+        next_x = t + ((col + 1.0 - x) / dx if dx > 0.0 else (col - x) / dx) if dx != 0.0 else np.inf
+        next_y = t + ((row + 1.0 - y) / dy if dy > 0.0 else (row - y) / dy) if dy != 0.0 else np.inf
+        while True:
+            if next_x < next_y:
+                t = next_x
+                next_x += delta_x
+                col += step_c
+            else:
+                t = next_y
+                next_y += delta_y
+                row += step_r
+            if t >= t_max:
+                return t_max
+            if row < 0 or row >= rows or col < 0 or col >= cols or occupied[row, col]:
+                return t
+            s = safe[row, col]
+            if s >= _JUMP_MIN:
+                t += s  # valid from anywhere in this cell, its boundary included
+                break
     return t_max
 
 

@@ -1,0 +1,216 @@
+"""Build the shipped suite: the maps in maps/ and the scenario files in envs/.
+
+    python maps/build_suite.py
+
+Every map is drawn with rectangles (trax_gym.scenarios.layout.Layout) at 0.05 m per cell, walls at
+least 0.1 m thick; the numbers below are the geometry, in metres, map frame origin at the lower
+left. Run it again after changing a number; it rewrites the files. Dimensions fit the chair
+(footprint 1.10 m x 0.65 m, minimum turning radius about 1.1 m left and 1.2 m right): doors
+0.8–1.0 m, corridors 1.2–2.5 m.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import yaml
+
+from trax_gym.maps import save_map
+from trax_gym.scenarios.layout import Layout
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def straight_corridor() -> Layout:
+    """A 14 m x 1.6 m corridor, closed at both ends."""
+    return Layout(14.2, 1.8).carve(0.1, 0.1, 14.1, 1.7)
+
+
+def l_turn() -> Layout:
+    """A 2.0 m corridor 10 m east, then 8 m north."""
+    return Layout(10.2, 8.2).carve(0.1, 0.1, 10.1, 2.1).carve(8.1, 0.1, 10.1, 8.1)
+
+
+def corridor_door() -> Layout:
+    """A 1.8 m corridor running east with a 1.0 m door in its north wall into a 5 m x 5 m room
+    (§5.9: a tight corridor and a sharp turn through a door)."""
+    lay = Layout(14.2, 7.2)
+    lay.carve(0.1, 0.1, 14.1, 1.9)  # corridor, y 0.1-1.9
+    lay.carve(5.1, 2.0, 11.1, 7.1)  # room, above a 0.1 m wall
+    lay.carve(7.5, 1.85, 8.5, 2.05)  # door opening, x 7.5-8.5
+    return lay
+
+
+def double_sharp_right() -> Layout:
+    """Fig. 5.5b: a long corridor east, a sharp right into a short corridor south, a second sharp
+    right into a large room west of it."""
+    lay = Layout(12.2, 9.2)
+    lay.carve(0.1, 7.2, 10.1, 9.1)  # long corridor, 1.9 m wide, y 7.2-9.1
+    lay.carve(8.2, 4.6, 10.1, 9.1)  # short corridor south, 1.9 m wide, x 8.2-10.1
+    lay.carve(0.1, 0.1, 10.1, 4.6)  # large room, 10 m x 4.5 m, west and south of it
+    lay.wall(0.1, 4.5, 8.2, 4.6)  # the room's north wall under the long corridor
+    lay.wall(0.1, 4.6, 8.2, 7.2)
+    return lay
+
+
+def open_corner() -> Layout:
+    """A 2.5 m corridor with a right-angle corner (Fig. 5.1's obstacle before a checkpoint)."""
+    return Layout(12.2, 10.2).carve(0.1, 0.1, 12.1, 2.6).carve(9.6, 0.1, 12.1, 10.1)
+
+
+def wide_corridor() -> Layout:
+    """A 16 m x 2.2 m corridor for unmapped chairs."""
+    return Layout(16.2, 2.4).carve(0.1, 0.1, 16.1, 2.3)
+
+
+def office_loop() -> Layout:
+    """A 2.0 m corridor along three 3.6 m x 3.6 m rooms, each with a 0.95 m door to the corridor
+    and to its neighbour; a loop runs corridor → room A → room B → room C → corridor."""
+    lay = Layout(13.2, 6.4)
+    lay.carve(0.1, 0.1, 13.1, 2.1)  # corridor, y 0.1-2.1
+    for x0 in (1.0, 5.0, 9.0):  # rooms x0..x0+3.6, y 2.2..6.3 (wall 2.1-2.2 below)
+        lay.carve(x0, 2.2, x0 + 3.6, 6.3)
+    lay.carve(3.0, 2.05, 3.95, 2.25)  # door corridor → A
+    lay.carve(4.55, 3.8, 5.05, 4.75)  # door A → B (through the 0.4 m wall)
+    lay.carve(8.55, 3.8, 9.05, 4.75)  # door B → C
+    lay.carve(11.15, 2.05, 12.1, 2.25)  # door C → corridor
+    return lay
+
+
+def cp(x: float, y: float, r: float) -> list[float]:
+    return [x, y, r]
+
+
+SCENARIOS = {
+    "StraightCorridor": dict(
+        map="straight_corridor",
+        description="A straight 14 m x 1.6 m corridor: the easiest path following.",
+        checkpoints=[cp(0.8, 0.9, 0.4), cp(13.2, 0.9, 0.5)],
+        start=[0.8, 0.9, 0.0],
+        time_limit=90.0,
+    ),
+    "LTurn": dict(
+        map="l_turn",
+        description="A 2.0 m corridor with a 90° left corner.",
+        checkpoints=[cp(0.8, 1.1, 0.4), cp(9.1, 1.1, 0.7), cp(9.1, 7.3, 0.5)],
+        start=[0.8, 1.1, 0.0],
+        time_limit=90.0,
+    ),
+    "CorridorToDoor": dict(
+        map="corridor_door",
+        description="Thesis §5.9: along a 1.8 m corridor, then a sharp left through a 1.0 m "
+        "door into a room.",
+        checkpoints=[cp(0.8, 1.0, 0.4), cp(6.0, 1.0, 0.4), cp(8.0, 1.95, 0.3), cp(8.0, 5.0, 0.5)],
+        start=[0.8, 1.0, 0.0],
+        time_limit=90.0,
+    ),
+    "DoorToCorridor": dict(
+        map="corridor_door",
+        description="Thesis §5.9, the easy way: from the room straight through the 1.0 m door, "
+        "then east along the corridor.",
+        checkpoints=[cp(8.0, 5.5, 0.4), cp(8.0, 1.95, 0.3), cp(9.5, 1.0, 0.5), cp(13.3, 1.0, 0.5)],
+        start=[8.0, 5.5, -math.pi / 2],
+        time_limit=90.0,
+    ),
+    "DoubleSharpRight": dict(
+        map="double_sharp_right",
+        description="Thesis Fig. 5.5b: long corridor → short corridor → large room, two sharp "
+        "right turns in quick succession.",
+        checkpoints=[
+            cp(0.8, 8.15, 0.4),
+            cp(9.15, 8.15, 0.6),
+            cp(9.15, 5.0, 0.5),
+            cp(6.0, 3.0, 0.5),
+            cp(2.0, 3.0, 0.5),
+        ],
+        start=[0.8, 8.15, 0.0],
+        time_limit=120.0,
+    ),
+    "ObstacleBeforeCheckpoint": dict(
+        map="open_corner",
+        description="Thesis Fig. 5.1: an unmapped box stands on the corner checkpoint; the "
+        "chair must switch segments by the distance rule.",
+        checkpoints=[cp(0.8, 1.35, 0.4), cp(10.85, 1.35, 0.5), cp(10.85, 9.0, 0.5)],
+        start=[0.8, 1.35, 0.0],
+        obstacles=[dict(kind="box", x=10.85, y=1.35, yaw=0.0, length=0.8, width=0.8)],
+        time_limit=120.0,
+    ),
+    "ChairsInCorridor": dict(
+        map="wide_corridor",
+        description="A 2.2 m corridor with 2–4 unmapped chairs at random places, seen only by "
+        "the laser.",
+        checkpoints=[cp(0.8, 1.2, 0.4), cp(15.2, 1.2, 0.5)],
+        start=[0.8, 1.2, 0.0],
+        random_obstacles=dict(
+            count=[2, 4],
+            kind="box",
+            size=[0.45, 0.6],
+            along=[3.0, 13.0],
+            lateral=[-0.6, 0.6],
+            keep_clear=1.0,
+        ),
+        time_limit=120.0,
+    ),
+    "OfficeLoop": dict(
+        map="office_loop",
+        description="Three rooms and a corridor: in through a door, room to room through two "
+        "doors, out through a fourth, back along the corridor.",
+        checkpoints=[
+            cp(0.8, 1.1, 0.4),
+            cp(3.475, 1.1, 0.5),
+            cp(3.475, 2.15, 0.3),
+            cp(3.3, 4.3, 0.5),
+            cp(4.8, 4.3, 0.3),
+            cp(7.0, 4.3, 0.5),
+            cp(8.8, 4.3, 0.3),
+            cp(10.4, 4.3, 0.5),
+            cp(11.6, 2.15, 0.3),
+            cp(11.0, 1.1, 0.5),
+            cp(4.0, 1.1, 0.5),
+        ],
+        start=[0.8, 1.1, 0.0],
+        time_limit=240.0,
+    ),
+}
+
+BUILDERS = {
+    "straight_corridor": straight_corridor,
+    "l_turn": l_turn,
+    "corridor_door": corridor_door,
+    "double_sharp_right": double_sharp_right,
+    "open_corner": open_corner,
+    "wide_corridor": wide_corridor,
+    "office_loop": office_loop,
+}
+
+
+def main() -> None:
+    for name, build in BUILDERS.items():
+        save_map(build().grid(name), ROOT / "maps" / f"{name}.yaml")
+    for name, spec in SCENARIOS.items():
+        data = {
+            "name": name,
+            "description": spec["description"],
+            "map": f"../maps/{spec['map']}.yaml",
+            "checkpoints": spec["checkpoints"],
+            "start": spec["start"],
+        }
+        for key in ("obstacles", "random_obstacles"):
+            if key in spec:
+                data[key] = spec[key]
+        data["profile"] = "trax"
+        data["time_limit"] = spec["time_limit"]
+        text = yaml.safe_dump(
+            data, sort_keys=False, default_flow_style=None, width=100, allow_unicode=True
+        )
+        header = f"# Scenario {name}; generated by maps/build_suite.py (edit there).\n"
+        (ROOT / "envs" / f"{_snake(name)}.yaml").write_text(header + text, encoding="utf-8")
+
+
+def _snake(name: str) -> str:
+    return "".join(f"_{c.lower()}" if c.isupper() else c for c in name).lstrip("_")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,73 @@
+"""Registration: each shipped ``envs/*.yaml`` becomes ``trax_gym/<Name>-v0``.
+
+Besides them, ``trax_gym/Scenario-v0`` takes any scenario file::
+
+    gymnasium.make("trax_gym/Scenario-v0", scenario="my_floor.yaml", max_episode_steps=1200)
+
+or, with the file's own time limit, ``trax_gym.envs.make_scenario("my_floor.yaml")``.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+from pathlib import Path
+
+import gymnasium as gym
+import yaml
+
+from trax_gym.resources import data_dir
+
+ENTRY_POINT = "trax_gym.envs.trax_env:TraxEnv"
+NAMESPACE = "trax_gym"
+
+
+@cache
+def shipped_scenarios() -> dict[str, Path]:
+    """Shipped scenario names → their files."""
+    out = {}
+    for path in sorted(data_dir("envs").glob("*.yaml")):
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        out[data["name"]] = path
+    return out
+
+
+def episode_steps(path: Path) -> int:
+    """The time limit of a scenario file in control periods (without loading its map)."""
+    from trax_gym.vehicle import load_profile
+
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    ref = data.get("profile", "trax")
+    profile = load_profile(path.parent / ref if ref.endswith((".yaml", ".yml")) else ref)
+    rates = (data.get("profile_overrides") or {}).get("rates", {})
+    control_hz = rates.get("control_hz", profile.rates.control_hz)
+    return math.ceil(float(data["time_limit"]) * control_hz - 1e-9)
+
+
+def register_envs() -> None:
+    """Register the shipped scenarios and ``Scenario-v0`` (idempotent)."""
+    for name, path in shipped_scenarios().items():
+        env_id = f"{NAMESPACE}/{name}-v0"
+        if env_id not in gym.registry:
+            gym.register(
+                env_id,
+                entry_point=ENTRY_POINT,
+                kwargs={"scenario": name},
+                max_episode_steps=episode_steps(path),
+            )
+    if f"{NAMESPACE}/Scenario-v0" not in gym.registry:
+        gym.register(f"{NAMESPACE}/Scenario-v0", entry_point=ENTRY_POINT)
+
+
+def make_scenario(path: str | Path, **kwargs) -> gym.Env:
+    """``gymnasium.make`` of any scenario file, truncated at the file's own time limit."""
+    path = Path(path)
+    from trax_gym.scenarios import load_scenario
+
+    scenario = load_scenario(path)  # errors name the file, the field and the value
+    return gym.make(
+        f"{NAMESPACE}/Scenario-v0",
+        scenario=scenario,
+        max_episode_steps=scenario.max_episode_steps,
+        **kwargs,
+    )

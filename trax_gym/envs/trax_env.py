@@ -1,0 +1,390 @@
+"""TraxEnv: the Gymnasium environment over a :class:`~trax_gym.chair.Chair` on a scenario."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from trax_gym.chair import SimChair
+from trax_gym.chair.base import Chair, SensorFrame
+from trax_gym.models.kinematics import wrap_angle
+from trax_gym.scenarios import Scenario, footprint_points, load_scenario
+
+if TYPE_CHECKING:
+    from trax_gym.render import HumanWindow, Renderer
+
+U1_RANGE = (0.0, 0.30)
+"""Action bounds of u1 [-]: standing to just past the speed model's saturation at 0.29."""
+U2_RANGE = (-0.15, 0.15)
+"""Action bounds of u2 [-]: past both steering saturations (−0.11 right, 0.09 left)."""
+VELOCITY_LIMITS = (4.0, 5.0)
+"""Observation bounds of |V| [m/s] and |κ| [1/m] (κ is clipped: it is noisy near standstill)."""
+POSE_MARGIN = 20.0
+"""How far [m] beyond the map the odometry pose may wander before it is clipped."""
+
+
+class TraxEnv(gym.Env):
+    r"""The Permobil Trax UGV following a global path through a narrow-passage scenario.
+
+    ## Description
+
+    The chair of Lindefelt & Nordlund (2008) — a power wheelchair steered like a car, driven by two
+    unitless joystick signals through Permobil's own (unknown) controller — must follow a global
+    path of checkpoint circles through corridors and doors of a grid map, past obstacles that are
+    not in the map and that only its 180° laser sees. The simulator (:class:`SimChair`) models the
+    speed (4.2) and steering (4.6) responses identified in the thesis, with their drive-to-drive
+    randomness, delays and drift, tricycle kinematics (2.15) in a pymunk world, wheel encoders at
+    250 Hz and odometry (2.8). The agent sees only what the real chair knows.
+
+    ## Action Space
+
+    ``Box(2,)``, float32, in the chair's own units (held for one control period, 0.1 s):
+
+    | Num | Action | Min   | Max  | Unit | Notes                                           |
+    |-----|--------|-------|------|------|-------------------------------------------------|
+    | 0   | u1     | 0.0   | 0.30 | -    | speed signal; V = 0 below 0.10, saturates 0.29  |
+    | 1   | u2     | -0.15 | 0.15 | -    | steering signal; < 0 turns right; dead band ±0.01 |
+
+    ## Observation Space
+
+    ``Dict`` of float32 boxes, all from the chair's sensors and the prior (map, path):
+
+    | Key        | Shape  | Content                                           | Unit           |
+    |------------|--------|---------------------------------------------------|----------------|
+    | `pose`     | (3,)   | odometry pose x, y, θ (θ wrapped to [−π, π));     | m, m, rad      |
+    |            |        | x, y clipped 20 m beyond the map                  |                |
+    | `velocity` | (2,)   | measured speed V, curvature κ = ω/V (clipped ±5) | m/s, 1/m       |
+    | `laser`    | (181,) | ranges, right (−90°) to left (+90°), 0 to max     | m              |
+    | `path`     | (4,)   | Δl to the current segment (> 0 left of it),       | m, rad, m, rad |
+    |            |        | θ − θ_ref, distance to the segment's end          |                |
+    |            |        | checkpoint, heading of the next segment relative  |                |
+    |            |        | to θ (the last segment's if there is none)        |                |
+
+    The current segment follows the thesis's switching rules (§5.2) on the odometry pose.
+
+    ## Rewards
+
+    Per step: ``progress`` — metres gained along the path by the true position (negative when
+    going back); ``cross_track`` — −0.5 · |true Δl| · dt; ``collision`` — −10 on a step with a
+    contact. The terms are in ``info["reward_terms"]`` and sum to the reward.
+
+    ## Starting State
+
+    At rest at the scenario's start pose; per-drive randomness (speed factor, acceleration and
+    delays) and the random obstacles are drawn from the reset's seed.
+
+    ## Episode End
+
+    Terminated when the true position enters the last checkpoint's circle (``info["is_success"]``)
+    or on any contact with a wall or an obstacle (``info["collision"]``). Truncated at the
+    scenario's time limit, set at registration (``max_episode_steps``).
+
+    ## Info
+
+    Ground truth, for metrics only: ``true_pose``, ``true_speed``, ``steering_angle``,
+    ``contacts`` (list of (t, x, y, what)), ``clearance`` (least distance from the footprint to a
+    wall, m), ``true_segment``, ``segment``, ``cross_track``, ``progress`` (m along the path),
+    ``path_length``, ``time``, ``is_success``, ``collision``, ``reward_terms``.
+
+    ## Arguments
+
+    ``scenario``: a :class:`Scenario`, a scenario YAML file, or a shipped scenario's name;
+    ``render_mode``: ``"rgb_array"`` or ``"human"``; ``chair``: a Chair to drive instead of the
+    simulator (the hardware adapter), built for the same scenario.
+
+    >>> import gymnasium as gym, trax_gym
+    >>> env = gym.make("trax_gym/StraightCorridor-v0")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+    ## Version History
+
+    * v0: initial version (trax-gym 0.1).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+
+    CROSS_TRACK_WEIGHT = 0.5
+    """Weight of the cross-track term [1/(m s)]."""
+    COLLISION_PENALTY = 10.0
+    """Penalty on a step with a contact [-]."""
+
+    def __init__(
+        self,
+        scenario: Scenario | str | Path = "StraightCorridor",
+        render_mode: str | None = None,
+        chair: Chair | None = None,
+    ):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.scenario = resolve_scenario(scenario)
+        self.render_mode = render_mode
+        profile = self.scenario.profile
+        self.chair: Chair = chair or SimChair(
+            self.scenario.grid, profile, start_pose=self.scenario.start
+        )
+        self.dt = 1.0 / profile.rates.control_hz
+        self.metadata = {**self.metadata, "render_fps": profile.rates.control_hz}
+        self.action_space = spaces.Box(
+            low=np.array([U1_RANGE[0], U2_RANGE[0]], dtype=np.float32),
+            high=np.array([U1_RANGE[1], U2_RANGE[1]], dtype=np.float32),
+            dtype=np.float32,
+        )
+        v_max, k_max = VELOCITY_LIMITS
+        # Odometry may wander off the map; bound it (and distances) generously around the map.
+        w, h = self.scenario.grid.size
+        corners = self.scenario.grid.to_world(np.array([[0, 0], [w, 0], [w, h], [0, h]]))
+        lo, hi = corners.min(axis=0) - POSE_MARGIN, corners.max(axis=0) + POSE_MARGIN
+        reach = float(np.hypot(*(hi - lo)))
+        f32 = np.float32
+        self._pose_box = spaces.Box(
+            np.array([lo[0], lo[1], -np.pi], f32), np.array([hi[0], hi[1], np.pi], f32)
+        )
+        self._path_box = spaces.Box(
+            np.array([-reach, -np.pi, 0.0, -np.pi], f32),
+            np.array([reach, np.pi, reach, np.pi], f32),
+        )
+        self.observation_space = spaces.Dict(
+            {
+                "pose": self._pose_box,
+                "velocity": spaces.Box(
+                    np.array([-v_max, -k_max], f32), np.array([v_max, k_max], f32)
+                ),
+                "laser": spaces.Box(0.0, profile.laser.max_range, (profile.laser.beams,), f32),
+                "path": self._path_box,
+            }
+        )
+        self._renderer: Renderer | None = None
+        self._window: HumanWindow | None = None
+        self._trace: list[tuple[float, float]] = []
+        self._odom_trace: list[tuple[float, float]] = []
+        self._frame: SensorFrame | None = None
+
+    # -- Gymnasium API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        chair_seed = int(self.np_random.integers(2**63 - 1))
+        obstacles = self.scenario.draw_obstacles(self.np_random)
+        if isinstance(self.chair, SimChair):
+            frame = self.chair.reset(seed=chair_seed, obstacles=obstacles)
+        else:
+            frame = self.chair.reset(seed=chair_seed)
+        self._frame = frame
+        self._segment = 0
+        self._true_segment = 0
+        pose = self._true_pose()
+        self._true_segment = self.scenario.path.switch_segment(0, pose[:2])
+        self._segment = self.scenario.path.switch_segment(0, frame.odom_pose[:2])
+        self._progress = self.scenario.path.arc_length(self._true_segment, pose[:2])
+        self._trace = [(float(pose[0]), float(pose[1]))]
+        self._odom_trace = [(float(frame.odom_pose[0]), float(frame.odom_pose[1]))]
+        obs = self._observation(frame)
+        info = self._info(frame, pose, contacts=(), terms=None)
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != (2,):
+            raise ValueError(f"action must have shape (2,) = (u1, u2), got {action.shape}")
+        u1 = float(np.clip(action[0], *U1_RANGE))
+        u2 = float(np.clip(action[1], *U2_RANGE))
+        frame = self.chair.step(u1, u2)  # non-finite actions raise ControlError, never applied
+        self._frame = frame
+        path = self.scenario.path
+        pose = self._true_pose()
+        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        contacts = truth.contacts if truth is not None else ()
+        self._true_segment = path.switch_segment(self._true_segment, pose[:2])
+        self._segment = path.switch_segment(self._segment, frame.odom_pose[:2])
+        progress = path.arc_length(self._true_segment, pose[:2])
+        _, dl = path.segment_coordinates(pose[:2], self._true_segment)
+        terms = {
+            "progress": progress - self._progress,
+            "cross_track": -self.CROSS_TRACK_WEIGHT * abs(float(dl)) * self.dt,
+            "collision": -self.COLLISION_PENALTY if contacts else 0.0,
+        }
+        self._progress = progress
+        reward = float(sum(terms.values()))
+        self._trace.append((float(pose[0]), float(pose[1])))
+        self._odom_trace.append((float(frame.odom_pose[0]), float(frame.odom_pose[1])))
+        success = path.reached_goal(pose[:2])
+        terminated = bool(success or contacts)
+        info = self._info(frame, pose, contacts, terms)
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(frame), reward, terminated, False, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        frame = self._draw()
+        if self.render_mode == "human":
+            from trax_gym.render import HumanWindow
+
+            if self._window is None:
+                self._window = HumanWindow()
+            self._window.show(frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self):
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+        self.chair.close()
+
+    # -- observation, info, pictures -------------------------------------------------------------
+
+    def _true_pose(self) -> np.ndarray:
+        if isinstance(self.chair, SimChair):
+            return self.chair.truth().pose
+        assert self._frame is not None
+        return np.asarray(self._frame.odom_pose)  # a real chair's best knowledge
+
+    def path_features(self, pose: np.ndarray, segment: int) -> np.ndarray:
+        """(Δl [m], θ − θ_ref [rad], distance to the segment's end [m], next heading [rad])."""
+        path = self.scenario.path
+        _, dl = path.segment_coordinates(pose[:2], segment)
+        end = path.points[segment + 1]
+        nxt = path.theta_ref[min(segment + 1, path.n_segments - 1)]
+        return np.array(
+            [
+                float(dl),
+                float(wrap_angle(pose[2] - path.theta_ref[segment])),
+                float(math.hypot(end[0] - pose[0], end[1] - pose[1])),
+                float(wrap_angle(nxt - pose[2])),
+            ]
+        )
+
+    def _observation(self, frame: SensorFrame) -> dict[str, np.ndarray]:
+        pose = np.array(frame.odom_pose, dtype=np.float64)
+        pose[2] = float(wrap_angle(pose[2]))
+        pose[:2] = np.clip(pose[:2], self._pose_box.low[:2], self._pose_box.high[:2])
+        v_max, k_max = VELOCITY_LIMITS
+        v = float(np.clip(frame.odom_velocity[0], -v_max, v_max))
+        k = float(np.clip(frame.curvature, -k_max, k_max))
+        max_range = self.scenario.profile.laser.max_range
+        return {
+            "pose": pose.astype(np.float32),
+            "velocity": np.array([v, k], dtype=np.float32),
+            "laser": np.clip(frame.laser_ranges, 0.0, max_range).astype(np.float32),
+            "path": np.clip(
+                self.path_features(pose, self._segment),
+                self._path_box.low,
+                self._path_box.high,
+            ).astype(np.float32),
+        }
+
+    def _clearance(self, pose: np.ndarray) -> float:
+        pts = footprint_points(self.scenario.profile, pose, spacing=0.1)
+        return float(self.scenario.grid.clearance(pts).min())
+
+    def _info(self, frame, pose, contacts, terms) -> dict[str, Any]:
+        path = self.scenario.path
+        _, dl = path.segment_coordinates(pose[:2], self._true_segment)
+        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        return {
+            "time": float(frame.time),
+            "true_pose": np.array(pose, dtype=np.float64),
+            "true_speed": truth.speed if truth else float(frame.odom_velocity[0]),
+            "steering_angle": truth.steering_angle if truth else math.nan,
+            "contacts": [(c.time, c.x, c.y, c.other) for c in contacts],
+            "collision": bool(contacts),
+            "clearance": self._clearance(pose),
+            "segment": self._segment,
+            "true_segment": self._true_segment,
+            "cross_track": float(dl),
+            "progress": self._progress,
+            "path_length": path.length,
+            "is_success": bool(path.reached_goal(pose[:2])),
+            "reward_terms": dict(terms)
+            if terms
+            else {"progress": 0.0, "cross_track": 0.0, "collision": 0.0},
+        }
+
+    def scene(self):
+        """The current scene for the renderer (world metres)."""
+        from trax_gym.render import SceneView
+
+        pose = self._true_pose()
+        corners = self.scenario.profile.geometry.corners
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        footprint = np.column_stack(
+            (
+                pose[0] + c * corners[:, 0] - s * corners[:, 1],
+                pose[1] + s * corners[:, 0] + c * corners[:, 1],
+            )
+        )
+        laser_origin = laser_points = hits = None
+        obstacles: tuple[np.ndarray, ...] = ()
+        if isinstance(self.chair, SimChair) and self._frame is not None:
+            from trax_gym.scenarios.scenario import obstacle_outline
+
+            lx, ly, lth = self.chair.laser_pose()
+            ranges = self._frame.laser_ranges
+            angles = lth + self.chair.laser.angles
+            laser_origin = (lx, ly)
+            laser_points = np.column_stack(
+                (lx + ranges * np.cos(angles), ly + ranges * np.sin(angles))
+            )
+            hits = ranges < self.scenario.profile.laser.max_range
+            world = self.chair.world
+            obstacles = tuple(
+                obstacle_outline(_moved(ob, p), n=24)
+                for ob, p in zip(world.obstacles, world.obstacle_poses())
+            )
+        return SceneView(
+            grid=self.scenario.grid,
+            path=self.scenario.path,
+            footprint=footprint,
+            laser_origin=laser_origin,
+            laser_points=laser_points,
+            laser_hits=hits,
+            obstacles=obstacles,
+            traces=(
+                (np.array(self._trace), (40, 120, 40)),  # true
+                (np.array(self._odom_trace), (150, 150, 220)),  # odometry's belief
+            ),
+            title=f"{self.scenario.name}  t={self._frame.time if self._frame else 0:.1f} s",
+            segment=self._true_segment,
+        )
+
+    def _draw(self) -> np.ndarray:
+        from trax_gym.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.scenario.grid)
+        renderer: Renderer = self._renderer
+        return renderer.draw(self.scene())
+
+
+def _moved(ob, pose):
+    import dataclasses
+
+    return dataclasses.replace(ob, x=float(pose[0]), y=float(pose[1]), yaw=float(pose[2]))
+
+
+def resolve_scenario(scenario: Scenario | str | Path) -> Scenario:
+    """A Scenario from itself, a YAML file, or a shipped scenario's name."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    text = str(scenario)
+    if text.endswith((".yaml", ".yml")) or Path(text).exists():
+        return load_scenario(text)
+    from trax_gym.envs.registry import shipped_scenarios
+
+    files = shipped_scenarios()
+    if text not in files:
+        raise ValueError(f"unknown scenario {text!r}; shipped scenarios: {sorted(files)}")
+    return load_scenario(files[text])

@@ -1,0 +1,349 @@
+"""Top-down rendering of a scene to an RGB image (Pillow only, works headless).
+
+Everything handed to this module is in world metres; the conversion to pixels happens here and
+nowhere else. The image is drawn in the *map* frame: pixel columns grow along the map's x axis,
+the map's y axis points up the image (image row 0 is at the top), so a map whose origin has a
+yaw still shows its grid axis-aligned and world points are rotated into it with
+:meth:`GridMap.to_map_frame`.
+
+The grid (and the global path with it, while the same path object is drawn) is rasterised once
+and cached; each frame copies that background and draws only the overlays on it, which keeps a
+900-pixel frame within a few milliseconds, fast enough for video.
+
+Pixel coordinates from :meth:`Renderer.to_pixels` are continuous ``(col, row)`` [px]: pixel
+``(c, r)`` of the image covers ``[c, c + 1) × [r, r + 1)``, so the map origin corner (the lower
+left corner of cell (0, 0)) is at ``(0, H)``, the bottom-left corner of the bottom-left pixel.
+
+:class:`HumanWindow` shows frames in a pygame window; pygame is optional
+(``pip install "trax-gym[render]"``) and imported only when a window is opened.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium.error import DependencyNotInstalled
+from PIL import Image, ImageDraw, ImageFont
+
+from trax_gym.maps.grid_map import FREE, OCCUPIED, GridMap
+from trax_gym.maps.path import GlobalPath
+
+RGB = tuple[int, int, int]
+
+# -- colours (RGB) ------------------------------------------------------------------------------
+FREE_RGB: RGB = (248, 248, 246)
+OCCUPIED_RGB: RGB = (64, 64, 64)
+UNKNOWN_RGB: RGB = (150, 150, 150)
+PATH_RGB: RGB = (40, 90, 220)
+CHECKPOINT_RGB: RGB = (110, 150, 235)
+OBSTACLE_RGB: RGB = (245, 150, 40)
+OUTLINE_RGB: RGB = (30, 30, 30)
+RAY_RGBA = (255, 40, 40, 56)  # blended, so the map and path show through the rays
+HIT_RGB: RGB = (220, 20, 20)
+FOOTPRINT_RGB: RGB = (60, 180, 75)
+FRONT_RGB: RGB = (10, 70, 20)
+COLLISION_RGB: RGB = (230, 0, 0)
+STOP_RGB: RGB = (220, 0, 220)
+GOAL_RGB: RGB = (0, 160, 60)
+TEXT_RGB: RGB = (0, 0, 0)
+LABEL_BOX_RGB: RGB = (255, 255, 255)
+
+# -- sizes [px] ---------------------------------------------------------------------------------
+_PATH_PX = 2
+_SEGMENT_PX = 5
+_TRACE_PX = 2
+_FRONT_PX = 3
+_MARGIN_PX = 6
+_MIN_BAR_PX = 30  # a 1 m scale bar unless 1 m is shorter than this or over a third of the width
+
+MARKER_KINDS = ("collision", "stop", "goal")
+
+
+@cache
+def _font() -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
+    """Pillow's default font at 13 px (its bitmap font without FreeType), loaded once."""
+    return ImageFont.load_default(size=13)
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """Everything to draw, in world metres.
+
+    ``footprint`` [k, 2] world polygon of the chair now, vertices counter-clockwise from the rear
+    right: [rear-right, front-right, front-left, rear-left, ...] (edge 1→2 is the front);
+    ``laser_origin`` (x, y) [m] of the scanner; ``laser_points`` [n, 2] world end points of the
+    beams; ``laser_hits`` [n] bool, True where the beam returned (< max range), None for all;
+    ``obstacles`` world polygons [k, 2] (circles given as polygons); ``traces`` pairs of a world
+    trail [t, 2] and its RGB colour; ``markers`` (x [m], y [m], kind) with kind in
+    {"collision", "stop", "goal"}; ``title`` text at the top left; ``segment`` index of the path
+    segment to highlight.
+    """
+
+    grid: GridMap
+    path: GlobalPath | None = None
+    footprint: np.ndarray | None = None
+    laser_origin: tuple[float, float] | None = None
+    laser_points: np.ndarray | None = None
+    laser_hits: np.ndarray | None = None
+    obstacles: tuple[np.ndarray, ...] = ()
+    traces: tuple[tuple[np.ndarray, tuple[int, int, int]], ...] = ()
+    markers: tuple[tuple[float, float, str], ...] = ()
+    title: str = ""
+    segment: int | None = None
+
+
+class Renderer:
+    """Draws :class:`SceneView` s of one grid map to RGB arrays [H, W, 3] uint8.
+
+    ``pixels_per_metre`` [px/m] sets the scale; if None it is chosen so that the longer side of
+    the map is ``max_pixels`` [px]. The image is ``round(width·ppm)`` × ``round(height·ppm)``
+    pixels for a map of width × height [m].
+    """
+
+    def __init__(
+        self,
+        grid: GridMap,
+        *,
+        pixels_per_metre: float | None = None,
+        max_pixels: int = 900,
+    ):
+        width_m, height_m = grid.size
+        if pixels_per_metre is None:
+            if max_pixels < 1:
+                raise ValueError(f"max_pixels must be >= 1, got {max_pixels}")
+            pixels_per_metre = max_pixels / max(width_m, height_m)
+        if not (math.isfinite(pixels_per_metre) and pixels_per_metre > 0):
+            raise ValueError(f"pixels_per_metre must be finite and > 0, got {pixels_per_metre}")
+        self.grid = grid
+        self.pixels_per_metre = float(pixels_per_metre)
+        self.width = max(1, round(width_m * self.pixels_per_metre))
+        self.height = max(1, round(height_m * self.pixels_per_metre))
+        self._grid_image = self._rasterise_grid()
+        self._base_path: GlobalPath | None = None
+        self._base = self._compose_base(None)
+
+    # -- coordinates ----------------------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """Shape (H, W, 3) of the frames :meth:`draw` returns [px]."""
+        return self.height, self.width, 3
+
+    def to_pixels(self, world_xy: np.ndarray) -> np.ndarray:
+        """World points [..., 2] [m] → continuous pixel coordinates (col, row) [..., 2] [px].
+
+        Pixel (c, r) covers [c, c+1) × [r, r+1); the map origin corner maps to (0, H), so
+        ``floor`` of the result indexes the image as ``frame[row, col]``.
+        """
+        q = self.grid.to_map_frame(world_xy) * self.pixels_per_metre
+        return np.stack((q[..., 0], self.height - q[..., 1]), -1)
+
+    def _xy(self, world_xy: np.ndarray) -> list[tuple[float, float]]:
+        """World points [k, 2] [m] → Pillow vertex list (Pillow puts integers at pixel centres)."""
+        p = self.to_pixels(np.asarray(world_xy, dtype=float).reshape(-1, 2)) - 0.5
+        return [(float(c), float(r)) for c, r in p]
+
+    # -- cached background ----------------------------------------------------------------------
+
+    def _rasterise_grid(self) -> Image.Image:
+        """The grid as an image at the render scale (built with numpy, scaled NEAREST)."""
+        cells = self.grid.cells
+        img = np.empty((*cells.shape, 3), dtype=np.uint8)
+        img[...] = UNKNOWN_RGB  # anything neither FREE nor OCCUPIED
+        img[cells == FREE] = FREE_RGB
+        img[cells == OCCUPIED] = OCCUPIED_RGB
+        small = Image.fromarray(np.ascontiguousarray(img[::-1]))  # row 0 (bottom) to the bottom
+        return small.resize((self.width, self.height), Image.Resampling.NEAREST)
+
+    def _compose_base(self, path: GlobalPath | None) -> Image.Image:
+        """Grid + path + scale bar, the part of a frame that does not change within an episode."""
+        base = self._grid_image.copy()
+        draw = ImageDraw.Draw(base)
+        if path is not None:
+            self._draw_path(draw, path)
+        self._draw_scale_bar(draw)
+        self._base_path = path
+        return base
+
+    def _background(self, path: GlobalPath | None) -> Image.Image:
+        if path is not self._base_path and path != self._base_path:
+            self._base = self._compose_base(path)
+        return self._base
+
+    def _draw_path(self, draw: ImageDraw.ImageDraw, path: GlobalPath) -> None:
+        ppm = self.pixels_per_metre
+        centres = self._xy(path.points)
+        for (c, r), radius in zip(centres, path.radii):
+            rp = float(radius) * ppm
+            draw.ellipse((c - rp, r - rp, c + rp, r + rp), outline=CHECKPOINT_RGB, width=1)
+        draw.line(centres, fill=PATH_RGB, width=_PATH_PX, joint="curve")
+        for c, r in centres:
+            draw.ellipse((c - 2, r - 2, c + 2, r + 2), fill=PATH_RGB)
+
+    def _draw_scale_bar(self, draw: ImageDraw.ImageDraw) -> None:
+        """A bar of a round length (1 m unless that is too short or too long) at bottom left."""
+        ppm = self.pixels_per_metre
+        nice = [m * 10.0**e for e in range(-2, 5) for m in (1.0, 2.0, 5.0)]  # [m]
+        fits = [n for n in nice if _MIN_BAR_PX <= n * ppm <= max(self.width / 3, _MIN_BAR_PX)]
+        # 1 m if it fits, else the fitting length nearest 1 m (1 m anyway if none fits)
+        length_m = min(fits, key=lambda n: abs(math.log(n)), default=1.0)
+        bar = length_m * ppm
+        label = f"{length_m:g} m"
+        font = _font()
+        tl, tt, tr, tb = draw.textbbox((0, 0), label, font=font)
+        x0 = _MARGIN_PX
+        y_bar = self.height - _MARGIN_PX - 3
+        box = (x0 - 3, y_bar - (tb - tt) - 8, x0 + max(bar, tr - tl) + 3, self.height - 3)
+        draw.rectangle(box, fill=LABEL_BOX_RGB, outline=OUTLINE_RGB)
+        draw.line([(x0, y_bar), (x0 + bar, y_bar)], fill=TEXT_RGB, width=3)
+        for x in (x0, x0 + bar):
+            draw.line([(x, y_bar - 4), (x, y_bar + 2)], fill=TEXT_RGB, width=1)
+        draw.text((x0 + 2 - tl, y_bar - (tb - tt) - 5 - tt), label, fill=TEXT_RGB, font=font)
+
+    # -- frames ---------------------------------------------------------------------------------
+
+    def draw(self, view: SceneView) -> np.ndarray:
+        """The scene as an RGB array [H, W, 3] uint8 (a new, writable array per call)."""
+        if view.grid is not self.grid and view.grid != self.grid:
+            raise ValueError("view.grid is not the grid this Renderer was made for")
+        image = self._background(view.path).copy()
+        draw = ImageDraw.Draw(image)
+
+        if view.segment is not None:
+            if view.path is None:
+                raise ValueError("SceneView.segment is set but SceneView.path is None")
+            if not 0 <= view.segment < view.path.n_segments:
+                raise ValueError(
+                    f"segment {view.segment} out of range for a path of "
+                    f"{view.path.n_segments} segments"
+                )
+            ends = view.path.points[view.segment : view.segment + 2]
+            draw.line(self._xy(ends), fill=PATH_RGB, width=_SEGMENT_PX)
+
+        for polygon in view.obstacles:
+            draw.polygon(self._xy(polygon), fill=OBSTACLE_RGB, outline=OUTLINE_RGB, width=1)
+
+        self._draw_laser(draw, ImageDraw.Draw(image, "RGBA"), view)
+
+        for trail, colour in view.traces:
+            pts = self._xy(trail)
+            if len(pts) >= 2:
+                draw.line(pts, fill=tuple(colour), width=_TRACE_PX, joint="curve")
+
+        if view.footprint is not None:
+            pts = self._xy(view.footprint)
+            draw.polygon(pts, fill=FOOTPRINT_RGB, outline=OUTLINE_RGB, width=1)
+            if len(pts) >= 3:  # edge front-right → front-left marks the front
+                draw.line(pts[1:3], fill=FRONT_RGB, width=_FRONT_PX)
+
+        for x, y, kind in view.markers:
+            self._draw_marker(draw, x, y, kind)
+
+        if view.title:
+            font = _font()
+            x0, y0, x1, y1 = draw.textbbox((_MARGIN_PX, _MARGIN_PX - 2), view.title, font=font)
+            draw.rectangle((x0 - 3, y0 - 2, x1 + 3, y1 + 2), fill=LABEL_BOX_RGB)
+            draw.text((_MARGIN_PX, _MARGIN_PX - 2), view.title, fill=TEXT_RGB, font=font)
+
+        return np.array(image)
+
+    def _draw_laser(
+        self, draw: ImageDraw.ImageDraw, blend: ImageDraw.ImageDraw, view: SceneView
+    ) -> None:
+        if view.laser_points is None:
+            return
+        ends = np.asarray(view.laser_points, dtype=float).reshape(-1, 2)
+        if not len(ends):
+            return
+        end_px = self.to_pixels(ends) - 0.5
+        if view.laser_origin is not None:
+            o = self.to_pixels(np.asarray(view.laser_origin, dtype=float)) - 0.5
+            # One polyline origin → end₀ → origin → end₁ → ...: every ray in a single call (each
+            # is drawn out and back, so its effective opacity is 1 − (1 − α)², the same for all).
+            fan = np.empty((2 * len(end_px) + 1, 2))
+            fan[0::2] = o
+            fan[1::2] = end_px
+            blend.line(fan.ravel().tolist(), fill=RAY_RGBA, width=1)
+        hits = end_px if view.laser_hits is None else end_px[np.asarray(view.laser_hits, bool)]
+        if len(hits):
+            # 3 × 3 px dots, all in one call.
+            centre = np.rint(hits)
+            offsets = np.array([(dc, dr) for dc in (-1, 0, 1) for dr in (-1, 0, 1)], dtype=float)
+            dots = (centre[:, None, :] + offsets[None]).reshape(-1, 2)
+            draw.point(dots.ravel().tolist(), fill=HIT_RGB)
+
+    def _draw_marker(self, draw: ImageDraw.ImageDraw, x: float, y: float, kind: str) -> None:
+        c, r = self._xy(np.array([x, y]))[0]
+        s = float(np.clip(round(0.12 * self.pixels_per_metre), 4, 10))  # half size [px]
+        if kind == "collision":
+            draw.line([(c - s, r - s), (c + s, r + s)], fill=COLLISION_RGB, width=3)
+            draw.line([(c - s, r + s), (c + s, r - s)], fill=COLLISION_RGB, width=3)
+        elif kind == "stop":
+            draw.rectangle((c - s, r - s, c + s, r + s), fill=STOP_RGB, outline=OUTLINE_RGB)
+        elif kind == "goal":
+            angles = np.pi / 2 + np.arange(10) * np.pi / 5
+            radii = np.where(np.arange(10) % 2 == 0, 1.4 * s, 0.6 * s)
+            star = [
+                (c + float(k * np.cos(a)), r - float(k * np.sin(a))) for k, a in zip(radii, angles)
+            ]
+            draw.polygon(star, fill=GOAL_RGB, outline=OUTLINE_RGB, width=1)
+        else:
+            raise ValueError(f"unknown marker kind {kind!r}; expected one of {MARKER_KINDS}")
+
+    def save_png(self, view: SceneView, path: str | Path) -> None:
+        """Draw ``view`` and write it to ``path`` as a PNG file."""
+        Image.fromarray(self.draw(view)).save(Path(path), format="PNG")
+
+
+class HumanWindow:
+    """A pygame window showing frames [H, W, 3] uint8; needs the optional ``render`` extra.
+
+    Raises :class:`gymnasium.error.DependencyNotInstalled` on construction if pygame is missing.
+    The window opens on the first :meth:`show` (and resizes to the frame).
+    """
+
+    def __init__(self, caption: str = "trax-gym"):
+        try:
+            import pygame
+        except ImportError as exc:
+            raise DependencyNotInstalled(
+                'pygame is not installed, run `pip install "trax-gym[render]"`'
+            ) from exc
+        self._pygame: Any = pygame
+        self._caption = caption
+        self._screen: Any = None
+        self._clock: Any = None
+
+    def show(self, frame: np.ndarray, fps: float) -> None:
+        """Display ``frame`` and wait so that successive calls run at ``fps`` [frames/s]
+        (no waiting if ``fps`` <= 0)."""
+        pg = self._pygame
+        frame = np.asarray(frame, dtype=np.uint8)
+        size = (frame.shape[1], frame.shape[0])
+        if self._screen is None:
+            pg.init()
+            pg.display.init()
+            pg.display.set_caption(self._caption)
+            self._screen = pg.display.set_mode(size)
+            self._clock = pg.time.Clock()
+        elif self._screen.get_size() != size:
+            self._screen = pg.display.set_mode(size)
+        surface = pg.surfarray.make_surface(np.ascontiguousarray(frame.transpose(1, 0, 2)))
+        self._screen.blit(surface, (0, 0))
+        pg.event.pump()
+        pg.display.flip()
+        if fps > 0:
+            self._clock.tick(fps)
+
+    def close(self) -> None:
+        """Close the window (safe to call more than once)."""
+        if self._screen is not None:
+            self._pygame.display.quit()
+            self._pygame.quit()
+            self._screen = None
+            self._clock = None

@@ -1,0 +1,297 @@
+"""Scenarios as data: a map, a global path, a start pose, unmapped obstacles, a profile, a limit.
+
+A scenario file (``envs/*.yaml`` or any user file)::
+
+    name: StraightCorridor                    # the env id becomes trax_gym/StraightCorridor-v0
+    description: A straight 12 m corridor.
+    map: ../maps/straight_corridor.yaml       # map_server YAML, relative to this file
+    checkpoints: [[0.6, 0.9, 0.4], [12.0, 0.9, 0.4]]   # x, y, radius [m]
+    start: [0.6, 0.9, 0.0]                    # x, y, θ of the rear-axle middle [m, m, rad]
+    obstacles:                                # optional, fixed: seen only by the laser
+      - {kind: box, x: 5.0, y: 0.5, yaw: 0.3, length: 0.6, width: 0.6}
+    random_obstacles:                         # optional, drawn at every reset
+      count: [1, 3]
+      kind: box
+      size: [0.45, 0.6]                       # side (box) or diameter (circle) [m]
+      along: [3.0, 10.0]                      # distance along the path [m]
+      lateral: [-0.6, 0.6]                    # offset left of the path [m]
+      keep_clear: 0.5                         # from the start footprint and the goal [m]
+    profile: trax                             # shipped name or a file, relative to this file
+    profile_overrides: {truth: {slip_std: 0.01}}
+    time_limit: 90.0                          # [s]; truncation at registration
+
+Every key is checked; an error names the file, the field and the value.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from trax_gym.config import ConfigError, check, check_finite, from_mapping, load_yaml
+from trax_gym.maps import GlobalPath, GridMap, load_map
+from trax_gym.sim.world import Obstacle
+from trax_gym.vehicle import VehicleProfile, load_profile
+
+_KEYS = (
+    "name",
+    "description",
+    "map",
+    "checkpoints",
+    "start",
+    "obstacles",
+    "random_obstacles",
+    "profile",
+    "profile_overrides",
+    "time_limit",
+)
+
+
+@dataclass(frozen=True)
+class RandomObstacles:
+    """Unmapped obstacles drawn at reset, placed relative to the global path."""
+
+    count: tuple[int, int]
+    """Number of obstacles, [low, high] inclusive."""
+    kind: Literal["box", "circle"] = "box"
+    size: tuple[float, float] = (0.45, 0.6)
+    """Side of a square box, or diameter of a circle [m], [low, high]."""
+    along: tuple[float, float] = (2.0, 8.0)
+    """Distance along the path from its first checkpoint [m], [low, high]."""
+    lateral: tuple[float, float] = (-0.5, 0.5)
+    """Offset left of the path [m], [low, high]."""
+    keep_clear: float = 0.5
+    """Least distance from the start footprint and from the last checkpoint's circle [m]."""
+    movable: bool = False
+
+    def __post_init__(self) -> None:
+        lo, hi = self.count
+        check(0 <= lo <= hi, "count", list(self.count), "must be [low, high], 0 <= low <= high")
+        for name in ("size", "along", "lateral"):
+            a, b = getattr(self, name)
+            check_finite(f"{name}[0]", a)
+            check_finite(f"{name}[1]", b)
+            check(a <= b, name, [a, b], "must be [low, high] with low <= high")
+        check(self.size[0] > 0, "size", list(self.size), "must be > 0")
+        check_finite("keep_clear", self.keep_clear, nonneg=True)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A narrow-passage scenario; built by :func:`load_scenario` or directly (generators)."""
+
+    name: str
+    grid: GridMap
+    path: GlobalPath
+    start: tuple[float, float, float]
+    profile: VehicleProfile
+    time_limit: float
+    """Episode time limit [s]."""
+    obstacles: tuple[Obstacle, ...] = ()
+    random_obstacles: RandomObstacles | None = None
+    description: str = ""
+    source: str = ""
+    """The file it came from, if any."""
+    params: dict[str, Any] = field(default_factory=dict)
+    """Generator parameters, if generated (e.g. corridor and door widths)."""
+
+    @property
+    def max_episode_steps(self) -> int:
+        """The time limit in control periods."""
+        return math.ceil(self.time_limit * self.profile.rates.control_hz - 1e-9)
+
+    def validate(self) -> None:
+        """Raise ConfigError if a checkpoint lies in a wall or the start pose is in collision."""
+        grid = self.grid
+        for i, cp in enumerate(self.path.checkpoints):
+            if grid.is_occupied(np.array([cp.x, cp.y])):
+                raise ConfigError(
+                    "checkpoint centre lies in a wall or outside the map",
+                    field=f"checkpoints[{i}]",
+                    value=[cp.x, cp.y, cp.radius],
+                    source=self.source,
+                )
+        corners = footprint_points(self.profile, self.start)
+        if grid.is_occupied(corners).any() or _obstacles_hit(self.obstacles, corners):
+            raise ConfigError(
+                "the chair's footprint at the start pose is in collision",
+                field="start",
+                value=list(self.start),
+                source=self.source,
+            )
+
+    def draw_obstacles(self, rng: np.random.Generator) -> tuple[Obstacle, ...]:
+        """The fixed obstacles plus a draw of the random ones (rejection-sampled clear of walls,
+        the start footprint, the goal and each other)."""
+        spec = self.random_obstacles
+        if spec is None:
+            return self.obstacles
+        n = int(rng.integers(spec.count[0], spec.count[1] + 1))
+        placed: list[Obstacle] = []
+        start_pts = footprint_points(self.profile, self.start)
+        goal = self.path.checkpoints[-1]
+        for _ in range(50 * max(n, 1)):
+            if len(placed) == n:
+                break
+            s = rng.uniform(*spec.along)
+            off = rng.uniform(*spec.lateral)
+            size = rng.uniform(*spec.size)
+            x, y, heading = point_along(self.path, s)
+            x, y = x - off * math.sin(heading), y + off * math.cos(heading)
+            yaw = rng.uniform(-math.pi, math.pi)
+            if spec.kind == "box":
+                ob = Obstacle(
+                    kind="box", x=x, y=y, yaw=yaw, length=size, width=size, movable=spec.movable
+                )
+            else:
+                ob = Obstacle(kind="circle", x=x, y=y, radius=size / 2, movable=spec.movable)
+            reach = 0.5 * size * (math.sqrt(2.0) if spec.kind == "box" else 1.0)
+            outline = obstacle_outline(ob)
+            if self.grid.is_occupied(outline).any():
+                continue
+            if np.min(np.hypot(*(start_pts - [x, y]).T)) < reach + spec.keep_clear:
+                continue
+            if math.hypot(x - goal.x, y - goal.y) < reach + goal.radius + spec.keep_clear:
+                continue
+            if any(math.hypot(x - o.x, y - o.y) < reach + _reach(o) + 0.05 for o in placed):
+                continue
+            placed.append(ob)
+        return self.obstacles + tuple(placed)
+
+
+def _reach(ob: Obstacle) -> float:
+    return ob.radius if ob.kind == "circle" else 0.5 * math.hypot(ob.length, ob.width)
+
+
+def obstacle_outline(ob: Obstacle, n: int = 12) -> np.ndarray:
+    """Points on an obstacle's outline [k, 2] in the world frame (corners and edge midpoints)."""
+    if ob.kind == "circle":
+        a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+        return np.column_stack((ob.x + ob.radius * np.cos(a), ob.y + ob.radius * np.sin(a)))
+    v = ob.vertices()
+    v = np.concatenate((v, 0.5 * (v + np.roll(v, -1, axis=0)), [[0.0, 0.0]]))
+    c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+    return np.column_stack((ob.x + c * v[:, 0] - s * v[:, 1], ob.y + s * v[:, 0] + c * v[:, 1]))
+
+
+def footprint_points(profile: VehicleProfile, pose, spacing: float = 0.05) -> np.ndarray:
+    """Points on the chair's footprint outline at pose, every ``spacing`` metres [k, 2]."""
+    corners = profile.geometry.corners
+    pts = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        k = max(1, math.ceil(np.hypot(*(b - a)) / spacing))
+        pts.append(a + np.linspace(0.0, 1.0, k, endpoint=False)[:, None] * (b - a))
+    body = np.concatenate(pts)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack(
+        (pose[0] + c * body[:, 0] - s * body[:, 1], pose[1] + s * body[:, 0] + c * body[:, 1])
+    )
+
+
+def _obstacles_hit(obstacles: tuple[Obstacle, ...], points: np.ndarray) -> bool:
+    for ob in obstacles:
+        d = points - [ob.x, ob.y]
+        if ob.kind == "circle":
+            if np.any(np.hypot(d[:, 0], d[:, 1]) <= ob.radius):
+                return True
+            continue
+        c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+        u, v = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+        if np.any((np.abs(u) <= ob.length / 2) & (np.abs(v) <= ob.width / 2)):
+            return True
+    return False
+
+
+def point_along(path: GlobalPath, s: float) -> tuple[float, float, float]:
+    """(x, y, heading) at distance s [m] along the path through its checkpoint centres."""
+    ends = np.cumsum(path.segment_lengths)
+    i = min(int(np.searchsorted(ends, s)), path.n_segments - 1)
+    into = s - (ends[i] - path.segment_lengths[i])
+    th = float(path.theta_ref[i])
+    p = path.points[i]
+    return float(p[0] + into * math.cos(th)), float(p[1] + into * math.sin(th)), th
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file; the map and profile are resolved relative to it."""
+    path = Path(path)
+    data = load_yaml(path)
+    src = str(path)
+    try:
+        return _from_mapping(data, path.parent, src)
+    except ConfigError as exc:
+        raise exc.located(source=src) from None
+
+
+def _from_mapping(data: dict[str, Any], base: Path, src: str) -> Scenario:
+    from trax_gym.config import reject_unknown
+
+    reject_unknown(data.keys(), _KEYS, "")
+    for key in ("name", "map", "checkpoints", "start", "time_limit"):
+        if key not in data:
+            raise ConfigError("missing required key", field=key)
+    name = data["name"]
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ConfigError(
+            "must be an identifier-like name (letters, digits, _)", field="name", value=name
+        )
+    map_ref = data["map"]
+    if not isinstance(map_ref, str):
+        raise ConfigError("must be the path of a map_server YAML file", field="map", value=map_ref)
+    map_path = base / map_ref
+    if not map_path.is_file():
+        raise ConfigError("map file not found", field="map", value=str(map_path))
+    grid = load_map(map_path)
+    path = GlobalPath.from_mapping({"checkpoints": data["checkpoints"]})
+    start = data["start"]
+    if (
+        not isinstance(start, list)
+        or len(start) != 3
+        or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in start)
+    ):
+        raise ConfigError("must be three finite numbers [x, y, θ]", field="start", value=start)
+    profile_ref = data.get("profile", "trax")
+    if not isinstance(profile_ref, str):
+        raise ConfigError("must be a profile name or file", field="profile", value=profile_ref)
+    as_file = base / profile_ref
+    profile = load_profile(as_file if as_file.suffix in (".yaml", ".yml") else profile_ref)
+    overrides = data.get("profile_overrides") or {}
+    if not isinstance(overrides, dict):
+        raise ConfigError("must be a mapping", field="profile_overrides", value=overrides)
+    try:
+        profile = profile.with_overrides(overrides)
+    except ConfigError as exc:
+        raise exc.located(prefix="profile_overrides") from None
+    obstacles = []
+    for i, item in enumerate(data.get("obstacles") or []):
+        obstacles.append(from_mapping(Obstacle, item, where=f"obstacles[{i}]"))
+    random_spec = None
+    if data.get("random_obstacles") is not None:
+        random_spec = from_mapping(
+            RandomObstacles, data["random_obstacles"], where="random_obstacles"
+        )
+    time_limit = data["time_limit"]
+    if (
+        isinstance(time_limit, bool)
+        or not isinstance(time_limit, (int, float))
+        or not (math.isfinite(time_limit) and time_limit > 0)
+    ):
+        raise ConfigError("must be a number of seconds > 0", field="time_limit", value=time_limit)
+    scenario = Scenario(
+        name=name,
+        grid=grid,
+        path=path,
+        start=(float(start[0]), float(start[1]), float(start[2])),
+        profile=profile,
+        time_limit=float(time_limit),
+        obstacles=tuple(obstacles),
+        random_obstacles=random_spec,
+        description=str(data.get("description", "")),
+        source=src,
+    )
+    scenario.validate()
+    return scenario
