@@ -45,7 +45,7 @@ def corridor_door() -> Layout:
 def double_sharp_right() -> Layout:
     """Fig. 5.5b: a long corridor east, a sharp right into a short corridor south, a second sharp
     right into a large room west of it."""
-    lay = Layout(12.2, 9.2)
+    lay = Layout(10.2, 9.2)
     lay.carve(0.1, 7.2, 10.1, 9.1)  # long corridor, 1.9 m wide, y 7.2-9.1
     lay.carve(8.2, 4.6, 10.1, 9.1)  # short corridor south, 1.9 m wide, x 8.2-10.1
     lay.carve(0.1, 0.1, 10.1, 4.6)  # large room, 10 m x 4.5 m, west and south of it

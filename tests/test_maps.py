@@ -45,6 +45,13 @@ def test_origin_with_yaw_is_honoured():
     np.testing.assert_allclose(g.cell_centres()[1, 1], centre_of_cell_1_1)
 
 
+def test_min_clearance_equals_the_vectorised_query(corridor):
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-1.0, -1.0], [21.0, 2.6], (500, 2))
+    for chunk in np.split(pts, 50):
+        assert corridor.min_clearance(chunk) == corridor.clearance(chunk).min()
+
+
 def test_clearance_in_a_corridor(corridor):
     # free between y = 0.05 and 1.55; at the centre line the nearest wall edge is 0.75 m away
     c = corridor.clearance(np.array([[10.0, 0.775], [10.0, 0.075], [10.0, 0.0]]))

@@ -191,7 +191,7 @@ def test_obstacles_seen_touched_and_pushed(ideal):
         chair.step(0.15, 0.0)
         touched += [c.other for c in chair.truth().contacts]
     assert "obstacle:0" in touched
-    moved = chair.truth().obstacle_poses
+    moved = chair.world.obstacle_poses()
     assert moved[0, 0] > 5.5  # pushed ahead
     np.testing.assert_array_equal(moved[1], [8.0, 3.2, 0.0])  # the post stays
 

@@ -1,6 +1,8 @@
 """The ``trax-gym`` command.
 
     trax-gym demo [--profile trax] [--seconds 40] [--seed 0]
+    trax-gym show SCENARIO [--out FILE.png] [--seed 0] [--steps 0]
+    trax-gym scenarios
 
 ``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
 with a small heading controller on odometry (the steering set through the inverse steering
@@ -66,6 +68,37 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _show(args: argparse.Namespace) -> int:
+    from trax_gym.envs import TraxEnv
+
+    env = TraxEnv(args.scenario, render_mode="rgb_array")
+    env.reset(seed=args.seed)
+    for _ in range(args.steps):  # optional: a few steps straight ahead, to show the laser live
+        _, _, terminated, truncated, _ = env.step(np.array([0.15, 0.0], dtype=np.float32))
+        if terminated or truncated:
+            break
+    from PIL import Image
+
+    out = args.out or f"{env.scenario.name}.png"
+    Image.fromarray(env.render()).save(out)
+    s = env.scenario
+    print(
+        f"wrote {out}: {s.name} ({s.grid}, path {s.path.length:.1f} m through "
+        f"{len(s.path.checkpoints)} checkpoints, {len(env.chair.world.obstacles)} obstacles)"
+    )
+    return 0
+
+
+def _scenarios(args: argparse.Namespace) -> int:
+    from trax_gym.envs import shipped_scenarios
+    from trax_gym.scenarios import load_scenario
+
+    for name, path in sorted(shipped_scenarios().items()):
+        s = load_scenario(path)
+        print(f"trax_gym/{name}-v0  {s.path.length:5.1f} m  {s.time_limit:5.0f} s  {s.description}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="trax-gym", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -74,9 +107,16 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--seconds", type=float, default=45.0, help="simulated time [s]")
     demo.add_argument("--seed", type=int, default=0, help="seed of the drive's randomness")
     demo.add_argument("--u1", type=float, default=0.15, help="speed control signal [-]")
+    show = sub.add_parser("show", help="write a PNG picture of a scenario")
+    show.add_argument("scenario", help="shipped scenario name (e.g. LTurn) or a scenario YAML")
+    show.add_argument("--out", help="PNG file to write (default: <Name>.png)")
+    show.add_argument("--seed", type=int, default=0, help="seed for random obstacles")
+    show.add_argument("--steps", type=int, default=0, help="drive this many steps first")
+    sub.add_parser("scenarios", help="list the shipped scenarios")
     args = parser.parse_args(argv)
+    commands = {"demo": _demo, "show": _show, "scenarios": _scenarios}
     try:
-        return _demo(args)
+        return commands[args.command](args)
     except (ValueError, FileNotFoundError) as exc:
         print(f"trax-gym: error: {exc}", file=sys.stderr)
         return 2

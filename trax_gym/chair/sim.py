@@ -39,6 +39,7 @@ class GroundTruth:
 
     time [s]; pose (x, y, θ) of the rear-axle middle; speed V [m/s] and steering angle φ [rad]
     of the actuator model; contacts during the last period; drive: the per-drive draw.
+    (Obstacle poses: ``SimChair.world.obstacle_poses()``.)
     """
 
     time: float
@@ -47,7 +48,6 @@ class GroundTruth:
     steering_angle: float
     contacts: tuple[Contact, ...]
     drive: DriveDraw
-    obstacle_poses: np.ndarray
 
 
 class SimChair(Chair):
@@ -216,7 +216,6 @@ class SimChair(Chair):
             steering_angle=self.controller.steering_angle_now,
             contacts=self._contacts,
             drive=self.drive,
-            obstacle_poses=self.world.obstacle_poses(),
         )
 
 

@@ -161,6 +161,7 @@ class TraxEnv(gym.Env):
                 "path": self._path_box,
             }
         )
+        self._outline_body = footprint_points(profile, (0.0, 0.0, 0.0), spacing=0.1)
         self._renderer: Renderer | None = None
         self._window: HumanWindow | None = None
         self._trace: list[tuple[float, float]] = []
@@ -187,7 +188,8 @@ class TraxEnv(gym.Env):
         self._trace = [(float(pose[0]), float(pose[1]))]
         self._odom_trace = [(float(frame.odom_pose[0]), float(frame.odom_pose[1]))]
         obs = self._observation(frame)
-        info = self._info(frame, pose, contacts=(), terms=None)
+        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        info = self._info(frame, pose, (), None, truth)
         if self.render_mode == "human":
             self.render()
         return obs, info
@@ -201,13 +203,13 @@ class TraxEnv(gym.Env):
         frame = self.chair.step(u1, u2)  # non-finite actions raise ControlError, never applied
         self._frame = frame
         path = self.scenario.path
-        pose = self._true_pose()
         truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        pose = truth.pose if truth is not None else np.asarray(frame.odom_pose)
         contacts = truth.contacts if truth is not None else ()
         self._true_segment = path.switch_segment(self._true_segment, pose[:2])
         self._segment = path.switch_segment(self._segment, frame.odom_pose[:2])
         progress = path.arc_length(self._true_segment, pose[:2])
-        _, dl = path.segment_coordinates(pose[:2], self._true_segment)
+        _, dl = path.point_frame(self._true_segment, float(pose[0]), float(pose[1]))
         terms = {
             "progress": progress - self._progress,
             "cross_track": -self.CROSS_TRACK_WEIGHT * abs(float(dl)) * self.dt,
@@ -219,7 +221,7 @@ class TraxEnv(gym.Env):
         self._odom_trace.append((float(frame.odom_pose[0]), float(frame.odom_pose[1])))
         success = path.reached_goal(pose[:2])
         terminated = bool(success or contacts)
-        info = self._info(frame, pose, contacts, terms)
+        info = self._info(frame, pose, contacts, terms, truth)
         if self.render_mode == "human":
             self.render()
         return self._observation(frame), reward, terminated, False, info
@@ -255,45 +257,49 @@ class TraxEnv(gym.Env):
     def path_features(self, pose: np.ndarray, segment: int) -> np.ndarray:
         """(Δl [m], θ − θ_ref [rad], distance to the segment's end [m], next heading [rad])."""
         path = self.scenario.path
-        _, dl = path.segment_coordinates(pose[:2], segment)
-        end = path.points[segment + 1]
-        nxt = path.theta_ref[min(segment + 1, path.n_segments - 1)]
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        _, dl = path.point_frame(segment, x, y)
+        end = path.checkpoints[segment + 1]
+        nxt = float(path.theta_ref[min(segment + 1, path.n_segments - 1)])
         return np.array(
             [
-                float(dl),
-                float(wrap_angle(pose[2] - path.theta_ref[segment])),
-                float(math.hypot(end[0] - pose[0], end[1] - pose[1])),
-                float(wrap_angle(nxt - pose[2])),
+                dl,
+                wrap_angle(th - float(path.theta_ref[segment])),
+                math.hypot(end.x - x, end.y - y),
+                wrap_angle(nxt - th),
             ]
         )
 
     def _observation(self, frame: SensorFrame) -> dict[str, np.ndarray]:
-        pose = np.array(frame.odom_pose, dtype=np.float64)
-        pose[2] = float(wrap_angle(pose[2]))
-        pose[:2] = np.clip(pose[:2], self._pose_box.low[:2], self._pose_box.high[:2])
+        low, high = self._pose_box.low, self._pose_box.high
+        x, y, th = (float(v) for v in frame.odom_pose)
+        pose = np.array(
+            [min(max(x, low[0]), high[0]), min(max(y, low[1]), high[1]), wrap_angle(th)]
+        )
         v_max, k_max = VELOCITY_LIMITS
-        v = float(np.clip(frame.odom_velocity[0], -v_max, v_max))
-        k = float(np.clip(frame.curvature, -k_max, k_max))
-        max_range = self.scenario.profile.laser.max_range
+        v = min(max(float(frame.odom_velocity[0]), -v_max), v_max)
+        k = min(max(frame.curvature, -k_max), k_max)
+        features = self.path_features(pose, self._segment)
+        np.clip(features, self._path_box.low, self._path_box.high, out=features)
         return {
             "pose": pose.astype(np.float32),
             "velocity": np.array([v, k], dtype=np.float32),
-            "laser": np.clip(frame.laser_ranges, 0.0, max_range).astype(np.float32),
-            "path": np.clip(
-                self.path_features(pose, self._segment),
-                self._path_box.low,
-                self._path_box.high,
-            ).astype(np.float32),
+            "laser": frame.laser_ranges.astype(np.float32),  # already within [0, max_range]
+            "path": features.astype(np.float32),
         }
 
     def _clearance(self, pose: np.ndarray) -> float:
-        pts = footprint_points(self.scenario.profile, pose, spacing=0.1)
-        return float(self.scenario.grid.clearance(pts).min())
+        """Least clearance [m] of the footprint's outline to the map's walls."""
+        body = self._outline_body
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        pts = np.empty_like(body)
+        pts[:, 0] = pose[0] + c * body[:, 0] - s * body[:, 1]
+        pts[:, 1] = pose[1] + s * body[:, 0] + c * body[:, 1]
+        return self.scenario.grid.min_clearance(pts)
 
-    def _info(self, frame, pose, contacts, terms) -> dict[str, Any]:
+    def _info(self, frame, pose, contacts, terms, truth) -> dict[str, Any]:
         path = self.scenario.path
-        _, dl = path.segment_coordinates(pose[:2], self._true_segment)
-        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        _, dl = path.point_frame(self._true_segment, float(pose[0]), float(pose[1]))
         return {
             "time": float(frame.time),
             "true_pose": np.array(pose, dtype=np.float64),

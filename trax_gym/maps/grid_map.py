@@ -16,11 +16,26 @@ import math
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from scipy import ndimage
 
 from trax_gym.config import ConfigError
 
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
+
+
+@njit(cache=True)
+def _field_min(field, resolution, ox, oy, cos_yaw, sin_yaw, points, outside):
+    """Least value of a cell field [rows, cols] at world points [k, 2] (``outside`` off the map)."""
+    rows, cols = field.shape
+    best = np.inf
+    for k in range(points.shape[0]):
+        dx, dy = points[k, 0] - ox, points[k, 1] - oy
+        col = int(np.floor((cos_yaw * dx + sin_yaw * dy) / resolution))
+        row = int(np.floor((-sin_yaw * dx + cos_yaw * dy) / resolution))
+        value = field[row, col] if 0 <= row < rows and 0 <= col < cols else outside
+        best = min(best, value)
+    return best
 
 
 class GridMap:
@@ -180,6 +195,23 @@ class GridMap:
         out = np.zeros(inside.shape)
         out[inside] = self.clearance_field[row[inside], col[inside]]
         return out
+
+    def min_clearance(self, points: np.ndarray) -> float:
+        """Least clearance [m] over world points [k, 2]: :meth:`clearance` then ``min``, compiled
+        for the per-step footprint query."""
+        pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        return float(
+            _field_min(
+                self.clearance_field,
+                self.resolution,
+                self.origin[0],
+                self.origin[1],
+                self._cos,
+                self._sin,
+                pts,
+                0.0,
+            )
+        )
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, GridMap):

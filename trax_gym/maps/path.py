@@ -162,32 +162,57 @@ class GlobalPath:
         over = np.where(along < 0, -along, np.where(along > length, along - length, 0.0))
         return np.hypot(over, dl)
 
+    # Scalar versions for one point, as the per-step env and planner loops use them: the same
+    # geometry as segment_coordinates / distance_to_segment on plain floats (no array overhead).
+
+    @cached_property
+    def _frames(self) -> list[tuple[float, float, float, float, float, float]]:
+        """Per segment: start x, start y, cos θ_ref, sin θ_ref, length, path length before it."""
+        before = np.concatenate(([0.0], np.cumsum(self.segment_lengths)[:-1]))
+        return [
+            (float(p[0]), float(p[1]), math.cos(th), math.sin(th), float(n), float(b))
+            for p, th, n, b in zip(self.points[:-1], self.theta_ref, self.segment_lengths, before)
+        ]
+
+    def point_frame(self, segment: int, x: float, y: float) -> tuple[float, float]:
+        """(along [m], Δl [m]) of one point relative to segment i; see segment_coordinates."""
+        x0, y0, c, s, _, _ = self._frames[segment]
+        dx, dy = x - x0, y - y0
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def point_distance(self, segment: int, x: float, y: float) -> float:
+        """Distance [m] from one point to segment i (clamped to its ends)."""
+        along, dl = self.point_frame(segment, x, y)
+        length = self._frames[segment][4]
+        over = -along if along < 0 else (along - length if along > length else 0.0)
+        return math.hypot(over, dl)
+
     def switch_segment(self, segment: int, point) -> int:
-        """The segment to follow from ``point`` [2] when following ``segment`` (thesis §5.2).
+        """The segment to follow from ``point`` (x, y) when following ``segment`` (§5.2).
 
         Switch to the next segment (a) when inside the circle of the checkpoint that ends the
         current one, or (b) when closer to the next segment than to the current one (needed
         when an obstacle stands in front of a checkpoint, Fig. 5.1); repeat while a rule holds.
         The last segment is never left.
         """
-        p = np.asarray(point, dtype=float)
+        x, y = float(point[0]), float(point[1])
         while segment < self.n_segments - 1:
             end = self.checkpoints[segment + 1]
-            inside = math.hypot(p[0] - end.x, p[1] - end.y) <= end.radius
-            closer = self.distance_to_segment(p, segment + 1) < self.distance_to_segment(p, segment)
+            inside = math.hypot(x - end.x, y - end.y) <= end.radius
+            closer = self.point_distance(segment + 1, x, y) < self.point_distance(segment, x, y)
             if not (inside or closer):
                 break
             segment += 1
         return segment
 
     def reached_goal(self, point) -> bool:
-        """Whether ``point`` [2] is inside the last checkpoint's circle."""
+        """Whether ``point`` (x, y) is inside the last checkpoint's circle."""
         goal = self.checkpoints[-1]
         return math.hypot(point[0] - goal.x, point[1] - goal.y) <= goal.radius
 
     def arc_length(self, segment: int, point) -> float:
         """Progress coordinate [m]: length of the segments before ``segment`` plus the distance
         along it of ``point``'s projection, clamped to the segment."""
-        along, _ = self.segment_coordinates(np.asarray(point, dtype=float), segment)
-        done = float(self.segment_lengths[:segment].sum())
-        return done + float(np.clip(along, 0.0, self.segment_lengths[segment]))
+        along, _ = self.point_frame(segment, float(point[0]), float(point[1]))
+        length, before = self._frames[segment][4:]
+        return before + min(max(along, 0.0), length)

@@ -102,5 +102,5 @@ def odometry_step(pose, d_right, d_left, track: float) -> np.ndarray:
 
 
 def wrap_angle(theta):
-    """Angle(s) [rad] wrapped to [−π, π)."""
-    return (np.asarray(theta) + np.pi) % (2.0 * np.pi) - np.pi
+    """Angle(s) [rad] wrapped to [−π, π); a float for a float, an array for an array."""
+    return (theta + math.pi) % (2.0 * math.pi) - math.pi

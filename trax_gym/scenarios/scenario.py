@@ -150,7 +150,7 @@ class Scenario:
             else:
                 ob = Obstacle(kind="circle", x=x, y=y, radius=size / 2, movable=spec.movable)
             reach = 0.5 * size * (math.sqrt(2.0) if spec.kind == "box" else 1.0)
-            outline = obstacle_outline(ob)
+            outline = np.concatenate((obstacle_outline(ob), [[x, y]]))
             if self.grid.is_occupied(outline).any():
                 continue
             if np.min(np.hypot(*(start_pts - [x, y]).T)) < reach + spec.keep_clear:
@@ -168,12 +168,14 @@ def _reach(ob: Obstacle) -> float:
 
 
 def obstacle_outline(ob: Obstacle, n: int = 12) -> np.ndarray:
-    """Points on an obstacle's outline [k, 2] in the world frame (corners and edge midpoints)."""
+    """The obstacle's outline as a polygon [k, 2] in the world frame, counter-clockwise: a box's
+    corners with its edge midpoints between them, or n points on a circle."""
     if ob.kind == "circle":
         a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
         return np.column_stack((ob.x + ob.radius * np.cos(a), ob.y + ob.radius * np.sin(a)))
-    v = ob.vertices()
-    v = np.concatenate((v, 0.5 * (v + np.roll(v, -1, axis=0)), [[0.0, 0.0]]))
+    corners = ob.vertices()
+    mids = 0.5 * (corners + np.roll(corners, -1, axis=0))
+    v = np.stack((corners, mids), axis=1).reshape(-1, 2)
     c, s = math.cos(ob.yaw), math.sin(ob.yaw)
     return np.column_stack((ob.x + c * v[:, 0] - s * v[:, 1], ob.y + s * v[:, 0] + c * v[:, 1]))
 
