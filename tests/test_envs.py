@@ -18,10 +18,13 @@ from trax_gym.resources import data_dir
 from trax_gym.scenarios import load_scenario
 from trax_gym.vehicle import load_profile
 
-IDS = [f"trax_gym/{name}-v0" for name in sorted(shipped_scenarios())]
+IDS = [
+    env_id for env_id in gym.registry if env_id.startswith("trax_gym/") and "Scenario" not in env_id
+]
 
 
-def test_the_suite_is_registered():
+def test_the_suite_and_the_ladder_are_registered():
+    assert sum(i.startswith("trax_gym/Ladder") for i in IDS) >= 50
     names = set(shipped_scenarios())
     assert {
         "CorridorToDoor",

@@ -1,6 +1,8 @@
 """Registration: each shipped ``envs/*.yaml`` becomes ``trax_gym/<Name>-v0``.
 
-Besides them, ``trax_gym/Scenario-v0`` takes any scenario file::
+The difficulty ladder (:mod:`trax_gym.scenarios.ladder`, seed 0) is ``trax_gym/Ladder00-v0`` …
+``Ladder59-v0``, from wide and straight to impossible. Besides them, ``trax_gym/Scenario-v0``
+takes any scenario file::
 
     gymnasium.make("trax_gym/Scenario-v0", scenario="my_floor.yaml", max_episode_steps=1200)
 
@@ -45,7 +47,18 @@ def episode_steps(path: Path) -> int:
 
 
 def register_envs() -> None:
-    """Register the shipped scenarios and ``Scenario-v0`` (idempotent)."""
+    """Register the shipped scenarios, the ladder and ``Scenario-v0`` (idempotent)."""
+    from trax_gym.scenarios.ladder import LADDER_LEVELS, LADDER_TIME_LIMIT
+
+    for level in range(LADDER_LEVELS):
+        env_id = f"{NAMESPACE}/Ladder{level:02d}-v0"
+        if env_id not in gym.registry:
+            gym.register(
+                env_id,
+                entry_point=ENTRY_POINT,
+                kwargs={"scenario": f"Ladder{level:02d}"},
+                max_episode_steps=math.ceil(LADDER_TIME_LIMIT * 10),
+            )
     for name, path in shipped_scenarios().items():
         env_id = f"{NAMESPACE}/{name}-v0"
         if env_id not in gym.registry:

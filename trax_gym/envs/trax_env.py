@@ -388,9 +388,16 @@ def resolve_scenario(scenario: Scenario | str | Path) -> Scenario:
     text = str(scenario)
     if text.endswith((".yaml", ".yml")) or Path(text).exists():
         return load_scenario(text)
+    if text.startswith("Ladder") and text[6:].isdigit():
+        from trax_gym.scenarios.ladder import ladder_level
+
+        return ladder_level(int(text[6:]))
     from trax_gym.envs.registry import shipped_scenarios
 
     files = shipped_scenarios()
     if text not in files:
-        raise ValueError(f"unknown scenario {text!r}; shipped scenarios: {sorted(files)}")
+        raise ValueError(
+            f"unknown scenario {text!r}; shipped scenarios: {sorted(files)} "
+            "and the ladder Ladder00 … Ladder59"
+        )
     return load_scenario(files[text])

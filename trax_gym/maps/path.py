@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from trax_gym.config import ConfigError, load_yaml, reject_unknown, save_yaml
 
@@ -162,30 +163,40 @@ class GlobalPath:
         over = np.where(along < 0, -along, np.where(along > length, along - length, 0.0))
         return np.hypot(over, dl)
 
-    # Scalar versions for one point, as the per-step env and planner loops use them: the same
-    # geometry as segment_coordinates / distance_to_segment on plain floats (no array overhead).
+    # One point at a time, as the per-step env and the planner's compiled rollouts use them: the
+    # compiled cores below take the path as arrays (``frames``, ``circles``).
 
     @cached_property
-    def _frames(self) -> list[tuple[float, float, float, float, float, float]]:
-        """Per segment: start x, start y, cos θ_ref, sin θ_ref, length, path length before it."""
+    def frames(self) -> np.ndarray:
+        """Per segment [n − 1, 6]: start x, start y, cos θ_ref, sin θ_ref, length, path length
+        before it (layout F_* of the cores)."""
         before = np.concatenate(([0.0], np.cumsum(self.segment_lengths)[:-1]))
-        return [
-            (float(p[0]), float(p[1]), math.cos(th), math.sin(th), float(n), float(b))
-            for p, th, n, b in zip(self.points[:-1], self.theta_ref, self.segment_lengths, before)
-        ]
+        f = np.column_stack(
+            (
+                self.points[:-1],
+                np.cos(self.theta_ref),
+                np.sin(self.theta_ref),
+                self.segment_lengths,
+                before,
+            )
+        )
+        f.setflags(write=False)
+        return f
+
+    @cached_property
+    def circles(self) -> np.ndarray:
+        """Checkpoint circles [n, 3]: x, y, radius."""
+        c = np.column_stack((self.points, self.radii))
+        c.setflags(write=False)
+        return c
 
     def point_frame(self, segment: int, x: float, y: float) -> tuple[float, float]:
         """(along [m], Δl [m]) of one point relative to segment i; see segment_coordinates."""
-        x0, y0, c, s, _, _ = self._frames[segment]
-        dx, dy = x - x0, y - y0
-        return c * dx + s * dy, -s * dx + c * dy
+        return segment_frame_core(self.frames, segment, x, y)
 
     def point_distance(self, segment: int, x: float, y: float) -> float:
         """Distance [m] from one point to segment i (clamped to its ends)."""
-        along, dl = self.point_frame(segment, x, y)
-        length = self._frames[segment][4]
-        over = -along if along < 0 else (along - length if along > length else 0.0)
-        return math.hypot(over, dl)
+        return segment_distance_core(self.frames, segment, x, y)
 
     def switch_segment(self, segment: int, point) -> int:
         """The segment to follow from ``point`` (x, y) when following ``segment`` (§5.2).
@@ -195,15 +206,9 @@ class GlobalPath:
         when an obstacle stands in front of a checkpoint, Fig. 5.1); repeat while a rule holds.
         The last segment is never left.
         """
-        x, y = float(point[0]), float(point[1])
-        while segment < self.n_segments - 1:
-            end = self.checkpoints[segment + 1]
-            inside = math.hypot(x - end.x, y - end.y) <= end.radius
-            closer = self.point_distance(segment + 1, x, y) < self.point_distance(segment, x, y)
-            if not (inside or closer):
-                break
-            segment += 1
-        return segment
+        return switch_segment_core(
+            self.frames, self.circles, segment, float(point[0]), float(point[1])
+        )
 
     def reached_goal(self, point) -> bool:
         """Whether ``point`` (x, y) is inside the last checkpoint's circle."""
@@ -213,6 +218,47 @@ class GlobalPath:
     def arc_length(self, segment: int, point) -> float:
         """Progress coordinate [m]: length of the segments before ``segment`` plus the distance
         along it of ``point``'s projection, clamped to the segment."""
-        along, _ = self.point_frame(segment, float(point[0]), float(point[1]))
-        length, before = self._frames[segment][4:]
-        return before + min(max(along, 0.0), length)
+        return arc_length_core(self.frames, segment, float(point[0]), float(point[1]))
+
+
+F_X, F_Y, F_COS, F_SIN, F_LENGTH, F_BEFORE = range(6)
+
+
+@njit(cache=True)
+def segment_frame_core(frames, i, x, y):
+    """(along [m], Δl [m]) of point (x, y) relative to segment i, Δl > 0 left of it (§5.4)."""
+    dx, dy = x - frames[i, F_X], y - frames[i, F_Y]
+    c, s = frames[i, F_COS], frames[i, F_SIN]
+    return c * dx + s * dy, -s * dx + c * dy
+
+
+@njit(cache=True)
+def segment_distance_core(frames, i, x, y):
+    """Distance [m] from (x, y) to segment i, clamped to its ends."""
+    along, dl = segment_frame_core(frames, i, x, y)
+    length = frames[i, F_LENGTH]
+    over = -along if along < 0.0 else (along - length if along > length else 0.0)
+    return math.hypot(over, dl)
+
+
+@njit(cache=True)
+def switch_segment_core(frames, circles, segment, x, y):
+    """Segment switching rules (a) and (b) of §5.2; see GlobalPath.switch_segment."""
+    last = frames.shape[0] - 1
+    while segment < last:
+        end = segment + 1
+        inside = math.hypot(x - circles[end, 0], y - circles[end, 1]) <= circles[end, 2]
+        closer = segment_distance_core(frames, end, x, y) < segment_distance_core(
+            frames, segment, x, y
+        )
+        if not (inside or closer):
+            break
+        segment += 1
+    return segment
+
+
+@njit(cache=True)
+def arc_length_core(frames, segment, x, y):
+    """Progress coordinate [m] of (x, y) on segment i; see GlobalPath.arc_length."""
+    along, _ = segment_frame_core(frames, segment, x, y)
+    return frames[segment, F_BEFORE] + min(max(along, 0.0), frames[segment, F_LENGTH])
