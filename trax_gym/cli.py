@@ -82,9 +82,12 @@ def _show(args: argparse.Namespace) -> int:
     out = args.out or f"{env.scenario.name}.png"
     Image.fromarray(env.render()).save(out)
     s = env.scenario
+    from trax_gym.chair import SimChair
+
+    n_obstacles = len(env.chair.world.obstacles) if isinstance(env.chair, SimChair) else 0
     print(
         f"wrote {out}: {s.name} ({s.grid}, path {s.path.length:.1f} m through "
-        f"{len(s.path.checkpoints)} checkpoints, {len(env.chair.world.obstacles)} obstacles)"
+        f"{len(s.path.checkpoints)} checkpoints, {n_obstacles} obstacles)"
     )
     return 0
 
