@@ -8,7 +8,11 @@ from trax_gym.vehicle import VehicleProfile, available_profiles, load_profile
 
 
 def test_shipped_profiles():
-    assert {"trax", "ideal"} <= set(available_profiles())
+    assert {"trax", "trax_uncalibrated", "ideal"} <= set(available_profiles())
+    # the uncalibrated chair differs from trax only in its systematic odometry errors
+    raw = load_profile("trax_uncalibrated").to_mapping()
+    cal = load_profile("trax").to_mapping()
+    assert {k for k in raw if raw[k] != cal[k]} == {"name", "description", "truth"}
 
 
 def test_trax_carries_the_thesis_values(trax):

@@ -11,6 +11,7 @@ from trax_gym.chair import ControlError, SimChair
 from trax_gym.config import ConfigError
 from trax_gym.maps import GridMap
 from trax_gym.sim import Obstacle, merge_rectangles
+from trax_gym.vehicle import load_profile
 
 
 def drive(chair, u1, u2, seconds):
@@ -79,7 +80,8 @@ def test_odometry_is_exact_with_the_ideal_profile(ideal):
             np.testing.assert_allclose(frame.odom_pose, chair.truth().pose, atol=1e-8)
 
 
-def test_odometry_drifts_when_true_radii_differ_from_nominal(trax):
+def test_odometry_drifts_when_true_radii_differ_from_nominal():
+    trax = load_profile("trax_uncalibrated")
     assert trax.truth.radius_right_scale != trax.truth.radius_left_scale
     g = room(400, 100, 0.05)
     chair = SimChair(g, trax, start_pose=(1.5, 2.5, 0.0))

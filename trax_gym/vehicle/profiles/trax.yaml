@@ -19,9 +19,12 @@ wheels:
   gear_ratio: 18.0       # motor revs per wheel rev; assumed: typical wheelchair gearbox
   counts_per_rev: 2000.0 # encoder counts per motor rev; assumed: 500-line encoder, quadrature
 truth:
-  radius_right_scale: 1.0015  # assumed: uncalibrated tyre radii 0.1-0.2 % off (thesis §3 calibrates them)
-  radius_left_scale: 0.9995  # assumed (as above), unequal so the chair curves under odometry
-  track_scale: 1.02          # assumed: effective track differs from the measured one (thesis §3.2.3)
+  # The thesis calibrated the chair (§3) before the path-following work, reaching about 0.15 m
+  # end-point error after a 64 m loop (§3.2.5): what is left are small residuals (assumed).
+  # trax_uncalibrated.yaml holds the errors before calibration.
+  radius_right_scale: 1.0002  # assumed: residual after calibration
+  radius_left_scale: 0.9999   # assumed: residual after calibration
+  track_scale: 1.002          # assumed: residual after calibration
   slip_std: 0.0              # thesis §5.10: no slip assumed; raise it to study non-systematic errors
 speed:
   a1: -3.59              # A1; assumed (THESIS_NOTES): V(0.10) ≈ 0.14, V(0.15) ≈ 0.30 m/s (thesis §4.2.1)

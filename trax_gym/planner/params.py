@@ -1,0 +1,107 @@
+"""Parameters of the base-trajectory planner, with the values tuned here and why."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from trax_gym.config import check, check_finite, from_mapping, load_yaml, to_mapping
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Everything the thesis leaves to the implementer (§5.3–§5.7), with the reason for each."""
+
+    u1: float = 0.15
+    """Speed signal, constant during the drive (§5.1) [-]: V ≈ 0.30 m/s, the thesis's pleasant
+    indoor speed at which the steering model was identified (§4.3)."""
+    horizon: int = 56
+    """Prediction horizon N [control periods]: 5.6 s ≈ 1.7 m at 0.30 m/s, a little more than a
+    quarter circle at the minimum turning radius, so a 90° corner is seen whole."""
+    pieces: int = 4
+    """Piecewise-constant u2 pieces per base trajectory (§5.3): 1.4 s each — longer than the
+    steering delay and slew, so that each piece is actually driven."""
+    levels: tuple[float, ...] = (-0.55, -0.35, -0.18, -0.07, 0.0, 0.07, 0.18, 0.35, 0.6)
+    """Steering angles φ [rad] of the pieces (u2 through the inverse steering model): full
+    lock both ways, gentle and moderate turns, and straight; 9⁴ = 6561 base trajectories."""
+    replan_steps: int = 5
+    """Replan every 0.5 s (≈ 0.15 m): well inside the horizon (§5.7)."""
+    footprint_scale: float = 1.0
+    """Scale of the checked footprint points about the footprint's centre (§5.5)."""
+    side_points: int = 5
+    """Checked points along each long side between the corners: 1 is the thesis's 7-point check
+    (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
+    chair turns in the door; 5 (0.18 m apart) cannot miss a wall grown by ``map_margin``."""
+    map_margin: float = 0.05
+    """The map's walls are grown by this [m] for the check (0 for the thesis's map): one cell,
+    so that a 0.1 m wall is thicker than the spacing of the checked points."""
+    obstacle_radius: float = 0.12
+    """Laser returns mark the cells within this radius [m] in the local layer, so that the
+    7-point check does not slip past a point obstacle between two checked points."""
+    neighbour_tolerance: float = 0.15
+    """A laser return enters the layer only if a neighbouring beam's range is within this
+    [m]: lone returns are reflections (phantom obstacles, §1.4), not chairs."""
+    j1: float = 1.0
+    """Weight of the heading term f(γ) (5.8)."""
+    j2: float = 2.0
+    """Weight of the inverse summed distance to the path (5.8)."""
+    j3: float = 1.0
+    """Weight of the predicted segment switch S (5.8): progress along the path."""
+    alpha: float = 0.2
+    """|γ| below which f = 1 (5.9) [rad]."""
+    beta: float = 0.6
+    """|γ| below which f = 0.5 (5.9) [rad]."""
+    dl_floor: float = 0.5
+    """Guard of J2 / Σ|Δl| against zero [m summed over the horizon]."""
+    feedback: tuple[float, float, float] = (1.6, 1.5, 0.5)
+    """Gains (a [1/m], b [1/m²], c [1/m³]) of the feedback rule (5.2); a, b, c > 0 and
+    ab − c = 1.9 > 0, so the rule is uniformly asymptotically stable (Kanayama & Hartman)."""
+    feedback_steps: int = 5
+    """Controls of the feedback trajectory change every 5 steps (the path length s, §5.4)."""
+    min_measured_speed: float = 0.05
+    """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
+    extra: dict = field(default_factory=dict)
+    """Free-form notes kept with the parameters (e.g. where they were tuned)."""
+
+    def __post_init__(self) -> None:
+        check_finite("u1", self.u1, positive=True)
+        for name in ("horizon", "pieces", "replan_steps", "feedback_steps", "side_points"):
+            v = getattr(self, name)
+            check(isinstance(v, int) and v >= 1, name, v, "must be an integer >= 1")
+        check(self.horizon % self.pieces == 0, "pieces", self.pieces, "must divide horizon")
+        check(self.replan_steps < self.horizon, "replan_steps", self.replan_steps,
+              "must be well inside the horizon")  # fmt: skip
+        check(len(self.levels) >= 1, "levels", self.levels, "needs at least one angle")
+        for i, phi in enumerate(self.levels):
+            check_finite(f"levels[{i}]", phi)
+        check_finite("footprint_scale", self.footprint_scale, positive=True)
+        check_finite("obstacle_radius", self.obstacle_radius, nonneg=True)
+        check_finite("map_margin", self.map_margin, nonneg=True)
+        check_finite("neighbour_tolerance", self.neighbour_tolerance, positive=True)
+        for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed"):
+            check_finite(name, getattr(self, name), nonneg=True)
+        check(0 < self.alpha < self.beta <= math.pi, "beta", self.beta,
+              "must satisfy 0 < alpha < beta <= π")  # fmt: skip
+        check(self.dl_floor > 0, "dl_floor", self.dl_floor, "must be > 0")
+        a, b, c = self.feedback
+        check(a > 0 and b > 0 and c > 0, "feedback", list(self.feedback), "gains must be > 0")
+
+    @property
+    def n_base_trajectories(self) -> int:
+        """Size of the tree: levels ** pieces."""
+        return len(self.levels) ** self.pieces
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> PlannerParams:
+        return from_mapping(cls, load_yaml(path), source=path)
+
+    def to_mapping(self) -> dict:
+        return to_mapping(self)
+
+
+THESIS_SIZED = PlannerParams(
+    pieces=2, levels=(-0.55, -0.25, 0.0, 0.25, 0.6), side_points=1, map_margin=0.0
+)
+"""The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
+trajectories) and the 7-point check against the plain map."""

@@ -1,0 +1,242 @@
+"""The thesis's base-trajectory planner (§5, Algorithm 1) as an agent.
+
+Each replanning cycle (every ``replan_steps`` control periods):
+
+1. the current segment is updated by the switching rules (§5.2) on the odometry pose;
+2. the candidates are the tree of base trajectories (piecewise-constant u2, u1 constant, §5.3),
+   the feedback rule's trajectory (5.2)–(5.6), and the unexecuted rest of the last best,
+   completed with its last control (§5.3);
+3. all candidates go through the model at once — the steering model (4.6) turns u2 into φ, the
+   tricycle model (2.15) moves the chair — at the MEAN speed measured over the last stretch, or
+   the intended speed before the first replan (§4.2.2);
+4. the 7 footprint points (§5.5) are checked at every predicted pose against the map and a local
+   obstacle layer built from the current laser scan (not kept: no SLAM);
+5. the criterion (5.7)–(5.11) scores them; the best is executed until the next replan; if none is
+   clear, the chair stops and calls for help (status STOPPED).
+
+It uses only the prior (map, path, nominal profile) and the observation.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from trax_gym.agents.base import STOP, Agent, Prior, Status
+from trax_gym.planner.params import PlannerParams
+from trax_gym.planner.rollout import evaluate_candidates, feedback_sequence, mark_obstacles
+
+
+def footprint_checkpoints(profile, scale: float = 1.0, side_points: int = 1) -> np.ndarray:
+    """The checked footprint points in the body frame [k, 2] (§5.5).
+
+    With ``side_points = 1`` these are the thesis's 7 points: the 4 corners, the middle of each
+    long side, the middle of the front. More side points spread evenly along each long side
+    (and add the middle of the rear) close the gaps an obstacle thinner than the spacing could
+    slip through. Scaled by ``scale`` about the footprint's centre.
+    """
+    g = profile.geometry
+    x0, x1, w = -g.rear_overhang, g.front, 0.5 * g.width
+    xm = 0.5 * (x0 + x1)
+    pts = [[x0, -w], [x1, -w], [x1, w], [x0, w], [x1, 0.0]]
+    for x in np.linspace(x0, x1, side_points + 2)[1:-1]:
+        pts += [[x, -w], [x, w]]
+    if side_points > 1:
+        pts.append([x0, 0.0])
+    out = np.array(pts)
+    out[:, 0] = xm + scale * (out[:, 0] - xm)
+    out[:, 1] *= scale
+    return out
+
+
+def seven_points(profile, scale: float = 1.0) -> np.ndarray:
+    """The thesis's 7 footprint points [7, 2] (§5.5)."""
+    return footprint_checkpoints(profile, scale, side_points=1)
+
+
+@dataclass
+class Plan:
+    """The result of one replanning cycle (kept for inspection and pictures)."""
+
+    u2: np.ndarray
+    """Controls of the chosen candidate [horizon]."""
+    phi: np.ndarray
+    """Its steering angles [horizon] [rad]."""
+    score: float
+    kind: str
+    """'tree', 'feedback' or 'rest'."""
+    speed: float
+    """Speed used for the prediction [m/s]."""
+    clear: int
+    """How many candidates were collision-free."""
+    candidates: int
+
+
+class BaseTrajectoryPlanner(Agent):
+    """Base-trajectory planner of Lindefelt & Nordlund (2008), §5; see the module docstring."""
+
+    name = "base-trajectory"
+
+    def __init__(self, prior: Prior, params: PlannerParams | None = None):
+        super().__init__(prior)
+        self.params = p = params or PlannerParams()
+        prof = prior.profile
+        self._steering = prof.steering
+        self._wheelbase = prof.geometry.wheelbase
+        self._dt = 1.0 / prof.rates.control_hz
+        self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
+        self._intended_speed = float(prof.speed.steady_speed(p.u1))
+        # The tree: every combination of the angle levels over the pieces, held per piece.
+        phi_levels = np.clip(np.asarray(p.levels, dtype=float), self._steering.phi_right_max,
+                             self._steering.phi_left_max)  # fmt: skip
+        u2_levels = self._steering.u2_for_angle(phi_levels, p.u1)
+        phi_levels = self._steering.angle(u2_levels, p.u1)  # what the model predicts for them
+        combos = np.array(list(itertools.product(range(len(phi_levels)), repeat=p.pieces)))
+        per_piece = p.horizon // p.pieces
+        index = np.repeat(combos, per_piece, axis=1)
+        self._tree_u2 = u2_levels[index]
+        self._tree_tan = np.ascontiguousarray(np.tan(phi_levels[index]))
+        # Map and laser geometry for the local obstacle layer.
+        grid = prior.grid
+        self._grid_args = (grid.resolution, grid.origin[0], grid.origin[1], grid._cos, grid._sin)
+        self._map_occ = np.ascontiguousarray(grid.occupied)
+        if p.map_margin > 0:  # walls grown by the margin, once
+            self._map_occ = np.ascontiguousarray(grid.clearance_field < p.map_margin)
+        g = prof.geometry
+        self._laser = (g.laser_x, g.laser_y, g.laser_yaw, prof.laser.angles, prof.laser.max_range)
+        path = prior.path
+        self._path_args = (path.frames, path.circles, np.asarray(path.theta_ref))
+        n = len(self._tree_u2)
+        self._score, self._collided = np.empty(n), np.empty(n, dtype=np.bool_)
+        self._end, self._switched = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
+        self._no_poses = np.empty((0, 0, 3))
+        self.reset()
+
+    # -- Agent -----------------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        super().reset()
+        self.segment = 0
+        self.plan: Plan | None = None
+        self._step_in_plan = 0
+        self._stretch: list[float] = []
+        self.layer: np.ndarray | None = None
+
+    def parameters(self) -> dict[str, Any]:
+        return self.params.to_mapping()
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        pose = np.asarray(observation["pose"], dtype=float)
+        path = self.prior.path
+        self.segment = path.switch_segment(self.segment, pose[:2])
+        if path.reached_goal(pose[:2]):
+            self.status = Status.FINISHED
+        if self.status is not Status.DRIVING:
+            return STOP.copy()
+        self._stretch.append(float(observation["velocity"][0]))
+        if self.plan is None or self._step_in_plan >= self.params.replan_steps:
+            self.plan = self.replan(pose, np.asarray(observation["laser"], dtype=float),
+                                    float(observation["velocity"][1]))  # fmt: skip
+            self._step_in_plan = 0
+            if self.plan is None:
+                self.status = Status.STOPPED  # no clear path: stop and call for help
+                return STOP.copy()
+        u2 = float(self.plan.u2[self._step_in_plan])
+        self._step_in_plan += 1
+        return np.array([self.params.u1, u2], dtype=np.float32)
+
+    # -- one replanning cycle --------------------------------------------------------------------
+
+    def prediction_speed(self) -> float:
+        """Mean measured speed over the last stretch (§4.2.2), or the intended speed."""
+        if self._stretch:
+            mean = float(np.mean(self._stretch))
+            self._stretch = []
+            if mean >= self.params.min_measured_speed:
+                return mean
+        return self._intended_speed
+
+    def obstacle_layer(self, pose: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """The map's occupancy plus the current laser returns (inflated), as a new grid."""
+        lx, ly, lyaw, angles, max_range = self._laser
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        ox, oy = pose[0] + c * lx - s * ly, pose[1] + s * lx + c * ly
+        hit = ranges < max_range - 1e-6
+        # A real obstacle spans several 1° beams; a lone return with no neighbour near its range
+        # is a reflection (phantom, §1.4) and is ignored.
+        tol = self.params.neighbour_tolerance
+        near_prev = np.zeros_like(hit)
+        near_next = np.zeros_like(hit)
+        near_prev[1:] = np.abs(np.diff(ranges)) < tol
+        near_next[:-1] = near_prev[1:]
+        hit &= near_prev | near_next
+        a = pose[2] + lyaw + angles[hit]
+        xs, ys = ox + ranges[hit] * np.cos(a), oy + ranges[hit] * np.sin(a)
+        occ = self._map_occ.copy()
+        mark_obstacles(occ, *self._grid_args, xs, ys, self.params.obstacle_radius)
+        return occ
+
+    def evaluate(self, pose, speed, tan_phi, occ, poses=None):
+        """Scores, collision flags and end poses of candidates with steering tangents
+        [C, horizon] from ``pose``; ``poses`` [C, horizon, 3] receives the predictions."""
+        n = tan_phi.shape[0]
+        if n == len(self._score):
+            out = (self._score, self._collided, self._end, self._switched)
+        else:
+            out = (np.empty(n), np.empty(n, np.bool_), np.empty((n, 3)), np.empty(n, np.bool_))
+        p = self.params
+        evaluate_candidates(
+            np.asarray(pose, dtype=float), speed, self._dt, self._wheelbase, tan_phi, self._body,
+            occ, *self._grid_args, *self._path_args, self.segment,
+            p.j1, p.j2, p.j3, p.alpha, p.beta, p.dl_floor,
+            *out, self._no_poses if poses is None else poses,
+        )  # fmt: skip
+        return out
+
+    def feedback_phi(self, pose: np.ndarray, curvature: float, speed: float) -> np.ndarray:
+        """Steering angles [horizon] of the feedback rule's trajectory (5.2)–(5.6)."""
+        p = self.params
+        a, b, c = p.feedback
+        out = np.empty(p.horizon)
+        feedback_sequence(
+            np.asarray(pose, dtype=float), curvature, speed, self._dt, self._wheelbase,
+            self._path_args[0], self._path_args[2], self.segment, self._path_args[1],
+            a, b, c, p.feedback_steps, self._steering.phi_right_max,
+            self._steering.phi_left_max, p.horizon, out,
+        )  # fmt: skip
+        return out
+
+    def replan(self, pose: np.ndarray, ranges: np.ndarray, curvature: float) -> Plan | None:
+        """One cycle of Algorithm 1; None when no candidate is clear."""
+        p = self.params
+        speed = self.prediction_speed()
+        occ = self.obstacle_layer(pose, ranges)
+        self.layer = occ
+        score, collided, _, _ = self.evaluate(pose, speed, self._tree_tan, occ)
+        best = int(np.argmax(score))
+        best_score = float(score[best])
+        clear = int((~collided).sum())
+        choice = ("tree", self._tree_u2[best])
+        # The feedback rule's trajectory and the rest of the last best, completed.
+        phi_fb = self.feedback_phi(pose, curvature, speed)
+        extras = [("feedback", self._steering.u2_for_angle(phi_fb, p.u1))]
+        if self.plan is not None:
+            rest = np.concatenate((self.plan.u2[p.replan_steps :],
+                                   np.full(p.replan_steps, self.plan.u2[-1])))  # fmt: skip
+            extras.append(("rest", rest))
+        u2_extra = np.array([u2 for _, u2 in extras])
+        tan_extra = np.tan(self._steering.angle(u2_extra, p.u1))
+        s_extra, c_extra, _, _ = self.evaluate(pose, speed, np.ascontiguousarray(tan_extra), occ)
+        clear += int((~c_extra).sum())
+        for (kind, u2), sc in zip(extras, s_extra):
+            if sc > best_score:
+                best_score, choice = float(sc), (kind, u2)
+        if not math.isfinite(best_score):
+            return None
+        u2 = np.array(choice[1], dtype=float)
+        return Plan(u2=u2, phi=self._steering.angle(u2, p.u1), score=best_score, kind=choice[0],
+                    speed=speed, clear=clear, candidates=len(score) + len(extras))  # fmt: skip

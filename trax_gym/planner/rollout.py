@@ -1,0 +1,151 @@
+"""Compiled parts of the base-trajectory planner: rollout, 7-point collision check, criterion.
+
+All candidates of a replanning cycle go through one call of :func:`evaluate_candidates`: each is
+run through the tricycle model (2.15)–(2.16) — the same compiled arc core the simulator and the
+odometry use — with the steering angles the steering model (4.6) gives for its u2 sequence, its
+footprint points are checked against the occupancy grid (map plus laser layer) after every step,
+its segment is tracked with the switching rules of §5.2, and it is scored by the criterion
+(5.7)–(5.11):
+
+    J = J1 f(γ) + J2 / Σ|Δl_i| + J3 S + C
+    γ = θ_N − θ_ref wrapped to [−π, π];  f = 1 if |γ| < α, 0.5 if |γ| < β, else 0
+    S = 1 if a segment switch is predicted;  C = −∞ if a collision is predicted
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from trax_gym.maps.path import segment_frame_core, switch_segment_core
+from trax_gym.models.kinematics import arc_core
+
+
+@njit(cache=True)
+def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
+    """Whether world point (x, y) lies on an occupied cell or off the grid."""
+    dx, dy = x - ox, y - oy
+    col = math.floor((cos_m * dx + sin_m * dy) / resolution)
+    row = math.floor((-sin_m * dx + cos_m * dy) / resolution)
+    if row < 0 or row >= occ.shape[0] or col < 0 or col >= occ.shape[1]:
+        return True
+    return occ[row, col]
+
+
+@njit(cache=True)
+def evaluate_candidates(
+    start, speed, dt, wheelbase, tan_phi, body_points,
+    occ, resolution, ox, oy, cos_m, sin_m,
+    frames, circles, theta_ref, segment,
+    j1, j2, j3, alpha, beta, dl_floor,
+    score, collided, end_pose, switched, poses,
+):  # fmt: skip
+    """Roll out every candidate and score it.
+
+    start (x, y, θ); speed V [m/s] held over the horizon; dt [s] per step; tan_phi [C, N] the
+    tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
+    in the body frame; occ [rows, cols] the occupancy grid with its resolution and origin
+    (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the current segment;
+    criterion weights. A rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a predicted collision), collided [C],
+    end_pose [C, 3], switched [C]; poses [C, N, 3] receives the predicted poses when it has
+    C rows (pass an empty array to skip).
+    """
+    n_cand, horizon = tan_phi.shape
+    keep = poses.shape[0] == n_cand
+    s = speed * dt
+    last = frames.shape[0] - 1
+    gx, gy, gr = circles[last + 1, 0], circles[last + 1, 1], circles[last + 1, 2]
+    for c in range(n_cand):
+        x, y, th = start[0], start[1], start[2]
+        seg = segment
+        sum_dl = 0.0
+        hit = False
+        moved_on = False
+        for k in range(horizon):
+            x, y, th = arc_core(x, y, th, s, s * tan_phi[c, k] / wheelbase)  # (2.15)–(2.16)
+            if keep:
+                poses[c, k, 0], poses[c, k, 1], poses[c, k, 2] = x, y, th
+            ct, st = math.cos(th), math.sin(th)
+            for p in range(body_points.shape[0]):
+                bx, by = body_points[p, 0], body_points[p, 1]
+                if _occupied(occ, resolution, ox, oy, cos_m, sin_m,
+                             x + ct * bx - st * by, y + st * bx + ct * by):  # fmt: skip
+                    hit = True
+                    break
+            if hit:
+                break
+            new_seg = switch_segment_core(frames, circles, seg, x, y)  # §5.2
+            if new_seg != seg:
+                moved_on = True
+                seg = new_seg
+            _, dl = segment_frame_core(frames, seg, x, y)
+            sum_dl += abs(dl)
+            if seg == last and math.hypot(x - gx, y - gy) <= gr:
+                moved_on = True  # reaches the goal: what lies beyond it does not matter
+                if keep:
+                    for j in range(k + 1, horizon):
+                        poses[c, j, 0], poses[c, j, 1], poses[c, j, 2] = x, y, th
+                break
+        collided[c] = hit
+        switched[c] = moved_on
+        end_pose[c, 0], end_pose[c, 1], end_pose[c, 2] = x, y, th
+        if hit:
+            score[c] = -np.inf  # (5.11)
+            continue
+        gamma = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi  # (5.7)
+        f = 1.0 if abs(gamma) < alpha else (0.5 if abs(gamma) < beta else 0.0)  # (5.9)
+        score[c] = (j1 * f + j2 / max(sum_dl, dl_floor)
+                    + j3 * (1.0 if moved_on else 0.0))  # (5.8), (5.10)  # fmt: skip
+
+
+@njit(cache=True)
+def mark_obstacles(occ, resolution, ox, oy, cos_m, sin_m, xs, ys, radius):
+    """Mark every cell within ``radius`` [m] of each world point (xs[i], ys[i]) occupied."""
+    rows, cols = occ.shape
+    reach = int(math.ceil(radius / resolution))
+    r2 = (radius / resolution + 0.5) ** 2
+    for i in range(xs.shape[0]):
+        dx, dy = xs[i] - ox, ys[i] - oy
+        gx = (cos_m * dx + sin_m * dy) / resolution
+        gy = (-sin_m * dx + cos_m * dy) / resolution
+        col0, row0 = math.floor(gx), math.floor(gy)
+        for dr in range(-reach, reach + 1):
+            row = row0 + dr
+            if row < 0 or row >= rows:
+                continue
+            for dc in range(-reach, reach + 1):
+                col = col0 + dc
+                if 0 <= col < cols and dr * dr + dc * dc <= r2:
+                    occ[row, col] = True
+
+
+@njit(cache=True)
+def feedback_sequence(
+    start, curvature, speed, dt, wheelbase, frames, theta_ref, segment, circles,
+    a, b, c, interval_steps, phi_min, phi_max, horizon, phi_out,
+):  # fmt: skip
+    """The feedback rule's trajectory (5.2)–(5.6) from ``start`` over ``horizon`` steps.
+
+    Every ``interval_steps`` steps the curvature is updated by
+    Δκ = Δs (−a κ − b (θ − θ_ref) − c Δl) (5.3)–(5.4), with Δs the path driven since the last
+    update, and held (controls constant while driving s, §5.4); the steering angle
+    φ = arctan(L κ) (5.6), saturated at full lock, goes to ``phi_out`` [horizon].
+    """
+    x, y, th = start[0], start[1], start[2]
+    kappa = curvature
+    seg = segment
+    s = speed * dt
+    phi = math.atan(wheelbase * kappa)
+    for k in range(horizon):
+        if k % interval_steps == 0:
+            seg = switch_segment_core(frames, circles, seg, x, y)
+            _, dl = segment_frame_core(frames, seg, x, y)
+            err = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi
+            ds = s * interval_steps
+            kappa = kappa + ds * (-a * kappa - b * err - c * dl)  # (5.3)–(5.4)
+            phi = min(max(math.atan(wheelbase * kappa), phi_min), phi_max)  # (5.6)
+            kappa = math.tan(phi) / wheelbase  # what the saturated wheels give
+        phi_out[k] = phi
+        x, y, th = arc_core(x, y, th, s, s * math.tan(phi) / wheelbase)
