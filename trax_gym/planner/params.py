@@ -70,8 +70,12 @@ class PlannerParams:
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 1, name, v, "must be an integer >= 1")
         check(self.horizon % self.pieces == 0, "pieces", self.pieces, "must divide horizon")
-        check(self.replan_steps < self.horizon, "replan_steps", self.replan_steps,
-              "must be well inside the horizon")  # fmt: skip
+        check(
+            self.replan_steps < self.horizon,
+            "replan_steps",
+            self.replan_steps,
+            "must be well inside the horizon",
+        )
         check(len(self.levels) >= 1, "levels", self.levels, "needs at least one angle")
         for i, phi in enumerate(self.levels):
             check_finite(f"levels[{i}]", phi)
@@ -81,8 +85,12 @@ class PlannerParams:
         check_finite("neighbour_tolerance", self.neighbour_tolerance, positive=True)
         for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed"):
             check_finite(name, getattr(self, name), nonneg=True)
-        check(0 < self.alpha < self.beta <= math.pi, "beta", self.beta,
-              "must satisfy 0 < alpha < beta <= π")  # fmt: skip
+        check(
+            0 < self.alpha < self.beta <= math.pi,
+            "beta",
+            self.beta,
+            "must satisfy 0 < alpha < beta <= π",
+        )
         check(self.dl_floor > 0, "dl_floor", self.dl_floor, "must be > 0")
         a, b, c = self.feedback
         check(a > 0 and b > 0 and c > 0, "feedback", list(self.feedback), "gains must be > 0")

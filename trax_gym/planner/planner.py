@@ -91,8 +91,11 @@ class BaseTrajectoryPlanner(Agent):
         self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
-        phi_levels = np.clip(np.asarray(p.levels, dtype=float), self._steering.phi_right_max,
-                             self._steering.phi_left_max)  # fmt: skip
+        phi_levels = np.clip(
+            np.asarray(p.levels, dtype=float),
+            self._steering.phi_right_max,
+            self._steering.phi_left_max,
+        )
         u2_levels = self._steering.u2_for_angle(phi_levels, p.u1)
         phi_levels = self._steering.angle(u2_levels, p.u1)  # what the model predicts for them
         combos = np.array(list(itertools.product(range(len(phi_levels)), repeat=p.pieces)))
@@ -139,8 +142,11 @@ class BaseTrajectoryPlanner(Agent):
             return STOP.copy()
         self._stretch.append(float(observation["velocity"][0]))
         if self.plan is None or self._step_in_plan >= self.params.replan_steps:
-            self.plan = self.replan(pose, np.asarray(observation["laser"], dtype=float),
-                                    float(observation["velocity"][1]))  # fmt: skip
+            self.plan = self.replan(
+                pose,
+                np.asarray(observation["laser"], dtype=float),
+                float(observation["velocity"][1]),
+            )
             self._step_in_plan = 0
             if self.plan is None:
                 self.status = Status.STOPPED  # no clear path: stop and call for help
@@ -190,11 +196,25 @@ class BaseTrajectoryPlanner(Agent):
             out = (np.empty(n), np.empty(n, np.bool_), np.empty((n, 3)), np.empty(n, np.bool_))
         p = self.params
         evaluate_candidates(
-            np.asarray(pose, dtype=float), speed, self._dt, self._wheelbase, tan_phi, self._body,
-            occ, *self._grid_args, *self._path_args, self.segment,
-            p.j1, p.j2, p.j3, p.alpha, p.beta, p.dl_floor,
-            *out, self._no_poses if poses is None else poses,
-        )  # fmt: skip
+            np.asarray(pose, dtype=float),
+            speed,
+            self._dt,
+            self._wheelbase,
+            tan_phi,
+            self._body,
+            occ,
+            *self._grid_args,
+            *self._path_args,
+            self.segment,
+            p.j1,
+            p.j2,
+            p.j3,
+            p.alpha,
+            p.beta,
+            p.dl_floor,
+            *out,
+            self._no_poses if poses is None else poses,
+        )
         return out
 
     def feedback_phi(self, pose: np.ndarray, curvature: float, speed: float) -> np.ndarray:
@@ -203,11 +223,24 @@ class BaseTrajectoryPlanner(Agent):
         a, b, c = p.feedback
         out = np.empty(p.horizon)
         feedback_sequence(
-            np.asarray(pose, dtype=float), curvature, speed, self._dt, self._wheelbase,
-            self._path_args[0], self._path_args[2], self.segment, self._path_args[1],
-            a, b, c, p.feedback_steps, self._steering.phi_right_max,
-            self._steering.phi_left_max, p.horizon, out,
-        )  # fmt: skip
+            np.asarray(pose, dtype=float),
+            curvature,
+            speed,
+            self._dt,
+            self._wheelbase,
+            self._path_args[0],
+            self._path_args[2],
+            self.segment,
+            self._path_args[1],
+            a,
+            b,
+            c,
+            p.feedback_steps,
+            self._steering.phi_right_max,
+            self._steering.phi_left_max,
+            p.horizon,
+            out,
+        )
         return out
 
     def replan(self, pose: np.ndarray, ranges: np.ndarray, curvature: float) -> Plan | None:
@@ -225,8 +258,9 @@ class BaseTrajectoryPlanner(Agent):
         phi_fb = self.feedback_phi(pose, curvature, speed)
         extras = [("feedback", self._steering.u2_for_angle(phi_fb, p.u1))]
         if self.plan is not None:
-            rest = np.concatenate((self.plan.u2[p.replan_steps :],
-                                   np.full(p.replan_steps, self.plan.u2[-1])))  # fmt: skip
+            rest = np.concatenate(
+                (self.plan.u2[p.replan_steps :], np.full(p.replan_steps, self.plan.u2[-1]))
+            )
             extras.append(("rest", rest))
         u2_extra = np.array([u2 for _, u2 in extras])
         tan_extra = np.tan(self._steering.angle(u2_extra, p.u1))
@@ -238,5 +272,12 @@ class BaseTrajectoryPlanner(Agent):
         if not math.isfinite(best_score):
             return None
         u2 = np.array(choice[1], dtype=float)
-        return Plan(u2=u2, phi=self._steering.angle(u2, p.u1), score=best_score, kind=choice[0],
-                    speed=speed, clear=clear, candidates=len(score) + len(extras))  # fmt: skip
+        return Plan(
+            u2=u2,
+            phi=self._steering.angle(u2, p.u1),
+            score=best_score,
+            kind=choice[0],
+            speed=speed,
+            clear=clear,
+            candidates=len(score) + len(extras),
+        )

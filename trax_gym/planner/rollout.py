@@ -36,21 +36,44 @@ def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
 
 @njit(cache=True)
 def evaluate_candidates(
-    start, speed, dt, wheelbase, tan_phi, body_points,
-    occ, resolution, ox, oy, cos_m, sin_m,
-    frames, circles, theta_ref, segment,
-    j1, j2, j3, alpha, beta, dl_floor,
-    score, collided, end_pose, switched, poses,
-):  # fmt: skip
+    start,
+    speed,
+    dt,
+    wheelbase,
+    tan_phi,
+    body_points,
+    occ,
+    resolution,
+    ox,
+    oy,
+    cos_m,
+    sin_m,
+    frames,
+    circles,
+    theta_ref,
+    segment,
+    j1,
+    j2,
+    j3,
+    alpha,
+    beta,
+    dl_floor,
+    score,
+    collided,
+    end_pose,
+    switched,
+    poses,
+):
     """Roll out every candidate and score it.
 
     start (x, y, θ); speed V [m/s] held over the horizon; dt [s] per step; tan_phi [C, N] the
     tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
     in the body frame; occ [rows, cols] the occupancy grid with its resolution and origin
     (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the current segment;
-    criterion weights. A rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a predicted collision), collided [C],
-    end_pose [C, 3], switched [C]; poses [C, N, 3] receives the predicted poses when it has
-    C rows (pass an empty array to skip).
+    criterion weights. A rollout that enters the goal circle ends there (S = 1). Writes
+    score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
+    poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
+    skip).
     """
     n_cand, horizon = tan_phi.shape
     keep = poses.shape[0] == n_cand
@@ -70,8 +93,16 @@ def evaluate_candidates(
             ct, st = math.cos(th), math.sin(th)
             for p in range(body_points.shape[0]):
                 bx, by = body_points[p, 0], body_points[p, 1]
-                if _occupied(occ, resolution, ox, oy, cos_m, sin_m,
-                             x + ct * bx - st * by, y + st * bx + ct * by):  # fmt: skip
+                if _occupied(
+                    occ,
+                    resolution,
+                    ox,
+                    oy,
+                    cos_m,
+                    sin_m,
+                    x + ct * bx - st * by,
+                    y + st * bx + ct * by,
+                ):
                     hit = True
                     break
             if hit:
@@ -96,15 +127,16 @@ def evaluate_candidates(
             continue
         gamma = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi  # (5.7)
         f = 1.0 if abs(gamma) < alpha else (0.5 if abs(gamma) < beta else 0.0)  # (5.9)
-        score[c] = (j1 * f + j2 / max(sum_dl, dl_floor)
-                    + j3 * (1.0 if moved_on else 0.0))  # (5.8), (5.10)  # fmt: skip
+        score[c] = (
+            j1 * f + j2 / max(sum_dl, dl_floor) + j3 * (1.0 if moved_on else 0.0)
+        )  # (5.8), (5.10)
 
 
 @njit(cache=True)
 def mark_obstacles(occ, resolution, ox, oy, cos_m, sin_m, xs, ys, radius):
     """Mark every cell within ``radius`` [m] of each world point (xs[i], ys[i]) occupied."""
     rows, cols = occ.shape
-    reach = int(math.ceil(radius / resolution))
+    reach = math.ceil(radius / resolution)
     r2 = (radius / resolution + 0.5) ** 2
     for i in range(xs.shape[0]):
         dx, dy = xs[i] - ox, ys[i] - oy
@@ -123,9 +155,24 @@ def mark_obstacles(occ, resolution, ox, oy, cos_m, sin_m, xs, ys, radius):
 
 @njit(cache=True)
 def feedback_sequence(
-    start, curvature, speed, dt, wheelbase, frames, theta_ref, segment, circles,
-    a, b, c, interval_steps, phi_min, phi_max, horizon, phi_out,
-):  # fmt: skip
+    start,
+    curvature,
+    speed,
+    dt,
+    wheelbase,
+    frames,
+    theta_ref,
+    segment,
+    circles,
+    a,
+    b,
+    c,
+    interval_steps,
+    phi_min,
+    phi_max,
+    horizon,
+    phi_out,
+):
     """The feedback rule's trajectory (5.2)–(5.6) from ``start`` over ``horizon`` steps.
 
     Every ``interval_steps`` steps the curvature is updated by
