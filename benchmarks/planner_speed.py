@@ -1,0 +1,85 @@
+"""Replanning speed of the base-trajectory planner, on one core.
+
+    python benchmarks/planner_speed.py [--cycles 200]
+
+One replanning cycle = the local obstacle layer from a laser scan plus the rollout, footprint
+check and criterion of every candidate (BaseTrajectoryPlanner.replan). Scene: ChairsInCorridor
+(seed 3) a few metres in, the trax profile. Three sizes: 2,000 candidates over a 56-step horizon
+(the first 2,000 of a 7-angle, 4-piece tree), the default tree (PlannerParams()), and the
+thesis-sized tree (THESIS_SIZED). Medians over ``--cycles`` cycles; the last line is one JSON
+object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+import numpy as np
+
+from trax_gym.agents import Prior
+from trax_gym.envs import TraxEnv
+from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams
+
+
+def scene():
+    env = TraxEnv("ChairsInCorridor")
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.15, 0.0], np.float32))
+    return env, obs
+
+
+def time_cycles(planner: BaseTrajectoryPlanner, obs, cycles: int) -> float:
+    pose = obs["pose"].astype(float)
+    laser = obs["laser"].astype(float)
+    planner.replan(pose, laser, 0.0)  # compile / warm
+    times = []
+    for _ in range(cycles):
+        start = time.perf_counter()
+        planner.replan(pose, laser, 0.0)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times) * 1e3
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--cycles", type=int, default=200)
+    args = parser.parse_args()
+    env, obs = scene()
+    prior = Prior.from_scenario(env.scenario)
+    results = {}
+    sized = BaseTrajectoryPlanner(
+        prior, PlannerParams(levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6))
+    )
+    sized._tree_u2, sized._tree_tan = sized._tree_u2[:2000], sized._tree_tan[:2000].copy()
+    sized._score, sized._collided = np.empty(2000), np.empty(2000, dtype=np.bool_)
+    sized._end, sized._switched = np.empty((2000, 3)), np.empty(2000, dtype=np.bool_)
+    for key, planner in (
+        ("replan_ms_2000x56", sized),
+        ("replan_ms_default", BaseTrajectoryPlanner(prior)),
+        ("replan_ms_thesis", BaseTrajectoryPlanner(prior, THESIS_SIZED)),
+    ):
+        ms = time_cycles(planner, obs, args.cycles)
+        n = len(planner._tree_u2) + 2
+        plan = planner.plan or planner.replan(
+            obs["pose"].astype(float), obs["laser"].astype(float), 0.0
+        )
+        print(
+            f"{key:20s} {n:6d} candidates x {planner.params.horizon} steps: {ms:7.2f} ms "
+            f"({planner.params.replan_steps * 0.1:.1f} s between replans); "
+            f"{plan.clear if plan else 0} clear"
+        )
+        results[key] = round(ms, 3)
+    print(json.dumps(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,223 @@
+"""The base-trajectory planner (§5): switching, feedback rule, criterion, stopping, prediction."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from trax_gym.agents import Prior, Status
+from trax_gym.chair import SimChair
+from trax_gym.envs import TraxEnv, resolve_scenario
+from trax_gym.maps import GlobalPath, GridMap
+from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams, seven_points
+from trax_gym.planner.rollout import evaluate_candidates
+from trax_gym.sim import Obstacle
+
+# -- segment switching (§5.2) ------------------------------------------------------------------
+
+PATH = GlobalPath.from_points([[0, 0], [4, 0], [4, 4], [0, 4]], radius=0.5)
+
+
+def test_switch_when_inside_the_checkpoint_circle():
+    assert PATH.switch_segment(0, (3.7, 0.2)) == 1  # 0.36 m from (4, 0)
+    assert PATH.switch_segment(0, (3.3, 0.0)) == 0  # 0.7 m away, and closer to segment 0
+
+
+def test_switch_when_closer_to_the_next_segment():
+    # Fig. 5.1: an obstacle in front of the checkpoint pushed the chair out to (4.8, 1.0):
+    # outside the circle, but nearer the segment (4,0)→(4,4) than (0,0)→(4,0).
+    assert PATH.switch_segment(0, (4.8, 1.0)) == 1
+    assert PATH.switch_segment(0, (3.0, 0.9)) == 0
+
+
+def test_several_switches_at_once_and_never_past_the_last():
+    assert PATH.switch_segment(0, (3.8, 3.9)) == 2  # inside the circle at (4, 4) as well
+    assert PATH.switch_segment(2, (-5.0, 4.0)) == 2
+
+
+# -- the feedback rule (5.2)–(5.6) -------------------------------------------------------------
+
+
+def feedback_run(a, b, c, steps=600, start=(0.0, 0.6, 0.35)):
+    from trax_gym.planner.rollout import feedback_sequence
+
+    path = GlobalPath.from_points([[-10.0, 0.0], [500.0, 0.0]], radius=0.5)
+    out = np.empty(steps)
+    L, v, dt = 0.75, 0.3, 0.1
+    feedback_sequence(
+        np.array(start),
+        0.0,
+        v,
+        dt,
+        L,
+        path.frames,
+        np.asarray(path.theta_ref),
+        0,
+        path.circles,
+        a,
+        b,
+        c,
+        1,
+        -0.55,
+        0.6,
+        steps,
+        out,
+    )
+    pose, poses = np.array(start), []
+    from trax_gym.models import tricycle_step
+
+    for phi in out:
+        pose = tricycle_step(pose, v, phi, L, dt)
+        poses.append(pose)
+    return np.array(poses)
+
+
+def test_feedback_rule_converges_to_the_line_when_stable():
+    a, b, c = PlannerParams().feedback
+    assert a * b - c > 0
+    poses = feedback_run(a, b, c)
+    assert abs(poses[-1, 1]) < 0.01 and abs(poses[-1, 2]) < 0.01  # Δl → 0, θ → θ_ref
+    assert abs(poses[:, 1]).max() < 1.0  # and it does not swing wide on the way
+
+
+def test_feedback_rule_without_ab_greater_than_c_does_not_settle():
+    poses = feedback_run(0.2, 0.5, 2.0)  # ab − c < 0
+    assert abs(poses[-100:, 1]).max() > 0.1
+
+
+# -- the criterion and collisions ----------------------------------------------------------------
+
+
+def corridor_prior(profile, obstacles=()):
+    occ = np.ones((60, 300), dtype=bool)
+    occ[1:-1, 1:-1] = False  # 15 m x 3 m, walls one cell thick at 0.05 m
+    grid = GridMap.from_occupancy(occ, 0.05)
+    path = GlobalPath.from_points([[1.0, 1.5], [14.0, 1.5]], radius=0.5)
+    return grid, path
+
+
+def test_a_colliding_candidate_is_never_chosen(trax):
+    grid, path = corridor_prior(trax)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax))
+    pose = np.array([2.0, 1.5, 0.0])
+    # a box on the path 1.35 m ahead of the chair's front, seen by the laser
+    box = Obstacle(kind="box", x=4.4, y=1.5, length=0.4, width=0.6)
+    chair = SimChair(grid, trax, start_pose=tuple(pose), obstacles=(box,))
+    ranges = chair.reset(seed=0).laser_ranges
+    plan = planner.replan(pose, ranges, 0.0)
+    assert plan is not None and plan.clear < plan.candidates
+    occ = planner.layer
+    tan = np.tan(plan.phi)[None, :]
+    score, collided, _, _ = planner.evaluate(pose, plan.speed, np.ascontiguousarray(tan), occ)
+    assert not collided[0] and np.isfinite(score[0])
+    # driving straight on (the best score if nothing were there) collides
+    straight = np.zeros((1, planner.params.horizon))
+    _, hit, _, _ = planner.evaluate(pose, plan.speed, straight, occ)
+    assert hit[0]
+    # ...and every candidate that collides scores −∞
+    s_all, c_all, _, _ = planner.evaluate(pose, plan.speed, planner._tree_tan, occ)
+    assert np.all(np.isneginf(s_all[c_all])) and np.all(np.isfinite(s_all[~c_all]))
+
+
+def test_a_fully_blocked_corridor_ends_in_stopped_not_a_collision():
+    scenario = resolve_scenario("StraightCorridor")
+    wall = Obstacle(kind="box", x=4.0, y=0.9, length=0.3, width=1.6)
+    scenario = dataclasses.replace(scenario, obstacles=(wall,))
+    env = TraxEnv(scenario)
+    obs, info = env.reset(seed=0)
+    agent = BaseTrajectoryPlanner(Prior.from_scenario(scenario))
+    for _ in range(600):
+        action, _ = agent.predict(obs)
+        obs, _, _, _, info = env.step(action)
+        assert not info["collision"]
+        if agent.status is Status.STOPPED:
+            break
+    assert agent.status is Status.STOPPED
+    for _ in range(20):  # it stays stopped, calling for help, and touches nothing
+        action, _ = agent.predict(obs)
+        assert np.array_equal(action, [0.0, 0.0])
+        obs, _, _, _, info = env.step(action)
+        assert not info["collision"]
+    assert info["true_pose"][0] + env.scenario.profile.geometry.front < 4.0 - 0.15
+
+
+def test_seven_points_are_the_thesis_points(trax):
+    pts = seven_points(trax)
+    g = trax.geometry
+    expected = {
+        (-g.rear_overhang, -g.width / 2),
+        (g.front, -g.width / 2),
+        (g.front, g.width / 2),
+        (-g.rear_overhang, g.width / 2),
+        (g.front, 0.0),
+        (0.5 * (g.front - g.rear_overhang), -g.width / 2),
+        (0.5 * (g.front - g.rear_overhang), g.width / 2),
+    }
+    assert {tuple(np.round(p, 9)) for p in pts} == {tuple(np.round(e, 9)) for e in expected}
+    bigger = seven_points(trax, scale=1.2)
+    assert np.ptp(bigger[:, 1]) == pytest.approx(1.2 * g.width)
+
+
+def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
+    _, path = corridor_prior(ideal)
+    occ = np.zeros((200, 400), dtype=bool)
+    open_grid = GridMap.from_occupancy(occ, 0.05)
+    planner = BaseTrajectoryPlanner(Prior(open_grid, path, ideal), THESIS_SIZED)
+    u2 = np.repeat([0.05, -0.08, 0.0, 0.09], 14)  # four pieces over 56 control periods
+    u1 = planner.params.u1
+    v = float(ideal.speed.steady_speed(u1))
+    phi = ideal.steering.angle(u2, u1)
+    start = np.array([3.0, 5.0, 0.2])
+    # the model at the physics rate (the simulator's chassis follows one physics step late)
+    substeps = ideal.rates.physics_substeps
+    tan = np.ascontiguousarray(np.tan(np.repeat(phi, substeps))[None, :])
+    poses = np.empty((1, tan.shape[1], 3))
+    n = tan.shape[1]
+    evaluate_candidates(
+        start,
+        v,
+        1.0 / ideal.rates.physics_hz,
+        ideal.geometry.wheelbase,
+        tan,
+        np.zeros((0, 2)),
+        occ,
+        0.05,
+        0.0,
+        0.0,
+        1.0,
+        0.0,
+        path.frames,
+        path.circles,
+        np.asarray(path.theta_ref),
+        0,
+        1.0,
+        1.0,
+        1.0,
+        0.1,
+        0.5,
+        0.1,
+        np.empty(1),
+        np.empty(1, np.bool_),
+        np.empty((1, 3)),
+        np.empty(1, np.bool_),
+        poses,
+    )
+    chair = SimChair(open_grid, ideal, start_pose=tuple(start))
+    chair.reset(seed=0)
+    for k, u in enumerate(u2):
+        chair.step(u1, float(u))
+        lagged = poses[0, (k + 1) * substeps - 2]  # one physics step behind
+        np.testing.assert_allclose(chair.truth().pose, lagged, atol=1e-9)
+    assert n == 56 * substeps
+
+
+def test_params_are_validated():
+    from trax_gym.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"pieces.*must divide horizon"):
+        PlannerParams(horizon=56, pieces=5)
+    with pytest.raises(ConfigError, match="feedback"):
+        PlannerParams(feedback=(1.0, -1.0, 0.5))
+    assert PlannerParams().n_base_trajectories == 9**4
+    assert math.isfinite(THESIS_SIZED.j1)
