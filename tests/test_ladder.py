@@ -338,7 +338,7 @@ def test_verdict_agrees_with_brute_force_and_the_tricycle_model(profile, width, 
     assert abs(m.steering_angle) <= phi_max + 1e-9
     poses, sc = replay(m, spec, profile)
     assert abs(wrap_angle(poses[-1, 2] - spec.turn_angle)) < 1e-9
-    assert sc.path.reached_goal(poses[-1, :2])
+    assert sc.path.reached_goal(poses[-1, :2], sc.path.n_segments - 1)
     fine = footprint_points(profile, (0.0, 0.0, 0.0), spacing=0.02)
     assert not _blocked(sc.grid, poses, fine).any()
     # the module's own sampling of the manoeuvre matches the tricycle model's

@@ -31,6 +31,12 @@ def test_switch_when_closer_to_the_next_segment():
     assert PATH.switch_segment(0, (3.0, 0.9)) == 0
 
 
+def test_the_goal_counts_only_on_the_last_segment():
+    loop = GlobalPath.from_points([[0, 0], [4, 0], [4, 4], [0.3, 0.2]], radius=0.5)
+    assert not loop.reached_goal((0.2, 0.1), 0)  # passing the goal at the start of the loop
+    assert loop.reached_goal((0.2, 0.1), 2)
+
+
 def test_several_switches_at_once_and_never_past_the_last():
     assert PATH.switch_segment(0, (3.8, 3.9)) == 2  # inside the circle at (4, 4) as well
     assert PATH.switch_segment(2, (-5.0, 4.0)) == 2

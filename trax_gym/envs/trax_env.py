@@ -80,7 +80,8 @@ class TraxEnv(gym.Env):
 
     ## Episode End
 
-    Terminated when the true position enters the last checkpoint's circle (``info["is_success"]``)
+    Terminated when the true position, on the last segment, enters the last checkpoint's circle
+    (``info["is_success"]``)
     or on any contact with a wall or an obstacle (``info["collision"]``). Truncated at the
     scenario's time limit, set at registration (``max_episode_steps``).
 
@@ -219,7 +220,7 @@ class TraxEnv(gym.Env):
         reward = float(sum(terms.values()))
         self._trace.append((float(pose[0]), float(pose[1])))
         self._odom_trace.append((float(frame.odom_pose[0]), float(frame.odom_pose[1])))
-        success = path.reached_goal(pose[:2])
+        success = path.reached_goal(pose[:2], self._true_segment)
         terminated = bool(success or contacts)
         info = self._info(frame, pose, contacts, terms, truth)
         if self.render_mode == "human":
@@ -313,7 +314,7 @@ class TraxEnv(gym.Env):
             "cross_track": float(dl),
             "progress": self._progress,
             "path_length": path.length,
-            "is_success": bool(path.reached_goal(pose[:2])),
+            "is_success": bool(path.reached_goal(pose[:2], self._true_segment)),
             "reward_terms": dict(terms)
             if terms
             else {"progress": 0.0, "cross_track": 0.0, "collision": 0.0},

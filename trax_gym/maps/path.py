@@ -210,10 +210,13 @@ class GlobalPath:
             self.frames, self.circles, segment, float(point[0]), float(point[1])
         )
 
-    def reached_goal(self, point) -> bool:
-        """Whether ``point`` (x, y) is inside the last checkpoint's circle."""
+    def reached_goal(self, point, segment: int) -> bool:
+        """Whether ``point`` (x, y), following ``segment``, has arrived: on the last segment and
+        inside the last checkpoint's circle (a loop may pass the goal earlier on)."""
         goal = self.checkpoints[-1]
-        return math.hypot(point[0] - goal.x, point[1] - goal.y) <= goal.radius
+        return segment == self.n_segments - 1 and (
+            math.hypot(point[0] - goal.x, point[1] - goal.y) <= goal.radius
+        )
 
     def arc_length(self, segment: int, point) -> float:
         """Progress coordinate [m]: length of the segments before ``segment`` plus the distance

@@ -136,7 +136,7 @@ class BaseTrajectoryPlanner(Agent):
         pose = np.asarray(observation["pose"], dtype=float)
         path = self.prior.path
         self.segment = path.switch_segment(self.segment, pose[:2])
-        if path.reached_goal(pose[:2]):
+        if path.reached_goal(pose[:2], self.segment):
             self.status = Status.FINISHED
         if self.status is not Status.DRIVING:
             return STOP.copy()

@@ -1,0 +1,131 @@
+"""One evaluation loop for every agent: run an episode, return its record.
+
+Seeds derive from (scenario, agent, episode index) only, so a result never depends on the order
+or the number of worker processes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from trax_gym.agents import Agent, Prior, Status
+
+AGENTS: dict[str, Callable[[Prior], Agent]] = {}
+
+
+def register_agent(name: str, factory: Callable[[Prior], Agent]) -> None:
+    """Make an agent available to the benchmark under ``name``."""
+    AGENTS[name] = factory
+
+
+def make_agent(name: str, prior: Prior) -> Agent:
+    """A fresh agent by name; unknown names list the known ones."""
+    _register_defaults()
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; known agents: {sorted(AGENTS)}")
+    return AGENTS[name](prior)
+
+
+def _register_defaults() -> None:
+    if "base-trajectory" not in AGENTS:
+        from trax_gym.planner import BaseTrajectoryPlanner
+
+        register_agent("base-trajectory", BaseTrajectoryPlanner)
+
+
+def episode_seed(scenario: str, agent: str, index: int) -> int:
+    """The seed of episode ``index`` of ``agent`` on ``scenario`` (stable across runs)."""
+    digest = hashlib.sha256(f"{scenario}|{agent}|{index}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What happened in one episode (ground truth from the env's info)."""
+
+    scenario: str
+    agent: str
+    index: int
+    seed: int
+    outcome: str
+    """'success', 'collision', 'stopped' (called for help), 'timeout' or 'finished-off-goal'
+    (the agent believed it arrived; the truth disagrees)."""
+    time: float
+    """Simulated time at the end [s]."""
+    steps: int
+    path_length: float
+    """Distance driven, true [m]."""
+    max_cross_track: float
+    """Largest |Δl| to the global path, true [m]."""
+    rms_cross_track: float
+    min_clearance: float
+    """Least clearance of the footprint to the map's walls [m]."""
+    compute_ms_median: float
+    """Agent compute time per step, median [ms]."""
+    compute_ms_p95: float
+    trace: list
+    """True positions [[x, y], ...] every step."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
+    """Run one episode of ``agent_name`` on the registered scenario ``scenario``."""
+    env = gym.make(f"trax_gym/{scenario}-v0")
+    seed = episode_seed(scenario, agent_name, index)
+    obs, info = env.reset(seed=seed)
+    agent = make_agent(agent_name, Prior.from_scenario(env.unwrapped.scenario))
+    agent.reset()
+    trace = [info["true_pose"][:2].tolist()]
+    cross, clearance, compute = [], [info["clearance"]], []
+    steps, outcome = 0, "timeout"
+    while True:
+        start = time.perf_counter()
+        action, _ = agent.predict(obs)
+        compute.append(time.perf_counter() - start)
+        if agent.status is Status.STOPPED:
+            outcome = "stopped"
+            break
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        trace.append(info["true_pose"][:2].tolist())
+        cross.append(abs(info["cross_track"]))
+        clearance.append(info["clearance"])
+        if info["is_success"]:
+            outcome = "success"
+            break
+        if info["collision"]:
+            outcome = "collision"
+            break
+        if agent.status is Status.FINISHED:
+            outcome = "finished-off-goal"
+            break
+        if truncated or terminated:
+            break
+    env.close()
+    pts = np.array(trace)
+    ms = np.array(compute) * 1e3
+    cross_arr = np.array(cross) if cross else np.zeros(1)
+    return EpisodeRecord(
+        scenario=scenario,
+        agent=agent_name,
+        index=index,
+        seed=seed,
+        outcome=outcome,
+        time=float(info["time"]),
+        steps=steps,
+        path_length=float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0,
+        max_cross_track=float(cross_arr.max()),
+        rms_cross_track=float(np.sqrt(np.mean(cross_arr**2))),
+        min_clearance=float(min(clearance)),
+        compute_ms_median=float(np.median(ms)),
+        compute_ms_p95=float(np.percentile(ms, 95)),
+        trace=pts.round(4).tolist(),
+    )
