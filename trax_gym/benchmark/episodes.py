@@ -81,7 +81,8 @@ def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
     env = gym.make(f"trax_gym/{scenario}-v0")
     seed = episode_seed(scenario, agent_name, index)
     obs, info = env.reset(seed=seed)
-    agent = make_agent(agent_name, Prior.from_scenario(env.unwrapped.scenario))
+    scenario_data = getattr(env.unwrapped, "scenario")  # noqa: B009 - a TraxEnv's, untyped here
+    agent = make_agent(agent_name, Prior.from_scenario(scenario_data))
     agent.reset()
     trace = [info["true_pose"][:2].tolist()]
     cross, clearance, compute = [], [info["clearance"]], []
