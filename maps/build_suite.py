@@ -138,8 +138,8 @@ SCENARIOS = {
     ),
     "ChairsInCorridor": dict(
         map="wide_corridor",
-        description="A 2.2 m corridor with 2–4 unmapped chairs at random places, seen only by "
-        "the laser.",
+        description="A 2.2 m corridor with 2–4 unmapped chairs at random places (at least 1.2 m "
+        "apart, so a way through exists), seen only by the laser.",
         checkpoints=[cp(0.8, 1.2, 0.4), cp(15.2, 1.2, 0.5)],
         start=[0.8, 1.2, 0.0],
         random_obstacles=dict(

@@ -36,9 +36,12 @@ class PlannerParams:
     map_margin: float = 0.05
     """The map's walls are grown by this [m] for the check (0 for the thesis's map): one cell,
     so that a 0.1 m wall is thicker than the spacing of the checked points."""
-    obstacle_radius: float = 0.12
-    """Laser returns mark the cells within this radius [m] in the local layer, so that the
-    7-point check does not slip past a point obstacle between two checked points."""
+    obstacle_radius: float = 0.08
+    """Laser returns mark the cells within this radius [m] in the local layer: neighbouring
+    returns from one obstacle merge into a wall the checked points cannot slip through."""
+    wall_tolerance: float = 0.15
+    """Returns closer than this [m] to a mapped wall are that wall, already in the map, and are
+    not added to the layer (odometry drift of a few centimetres included)."""
     neighbour_tolerance: float = 0.15
     """A laser return enters the layer only if a neighbouring beam's range is within this
     [m]: lone returns are reflections (phantom obstacles, §1.4), not chairs."""
@@ -59,6 +62,9 @@ class PlannerParams:
     ab − c = 1.9 > 0, so the rule is uniformly asymptotically stable (Kanayama & Hartman)."""
     feedback_steps: int = 5
     """Controls of the feedback trajectory change every 5 steps (the path length s, §5.4)."""
+    finish_fraction: float = 0.5
+    """The planner stops when its estimate is within this fraction of the goal circle's radius,
+    so that a few centimetres of odometry error do not leave it just outside."""
     min_measured_speed: float = 0.05
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
     extra: dict = field(default_factory=dict)
@@ -82,6 +88,7 @@ class PlannerParams:
         check_finite("footprint_scale", self.footprint_scale, positive=True)
         check_finite("obstacle_radius", self.obstacle_radius, nonneg=True)
         check_finite("map_margin", self.map_margin, nonneg=True)
+        check_finite("wall_tolerance", self.wall_tolerance, nonneg=True)
         check_finite("neighbour_tolerance", self.neighbour_tolerance, positive=True)
         for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed"):
             check_finite(name, getattr(self, name), nonneg=True)
@@ -92,6 +99,8 @@ class PlannerParams:
             "must satisfy 0 < alpha < beta <= π",
         )
         check(self.dl_floor > 0, "dl_floor", self.dl_floor, "must be > 0")
+        check(0 < self.finish_fraction <= 1, "finish_fraction", self.finish_fraction,
+              "must be in (0, 1]")
         a, b, c = self.feedback
         check(a > 0 and b > 0 and c > 0, "feedback", list(self.feedback), "gains must be > 0")
 

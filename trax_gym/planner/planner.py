@@ -107,6 +107,7 @@ class BaseTrajectoryPlanner(Agent):
         grid = prior.grid
         self._grid_args = (grid.resolution, grid.origin[0], grid.origin[1], grid._cos, grid._sin)
         self._map_occ = np.ascontiguousarray(grid.occupied)
+        self._wall_distance = lambda xs, ys: grid.clearance(np.column_stack((xs, ys)))
         if p.map_margin > 0:  # walls grown by the margin, once
             self._map_occ = np.ascontiguousarray(grid.clearance_field < p.map_margin)
         g = prof.geometry
@@ -136,7 +137,10 @@ class BaseTrajectoryPlanner(Agent):
         pose = np.asarray(observation["pose"], dtype=float)
         path = self.prior.path
         self.segment = path.switch_segment(self.segment, pose[:2])
-        if path.reached_goal(pose[:2], self.segment):
+        goal = path.checkpoints[-1]
+        if self.segment == path.n_segments - 1 and math.hypot(
+            pose[0] - goal.x, pose[1] - goal.y
+        ) <= self.params.finish_fraction * goal.radius:
             self.status = Status.FINISHED
         if self.status is not Status.DRIVING:
             return STOP.copy()
@@ -182,6 +186,10 @@ class BaseTrajectoryPlanner(Agent):
         hit &= near_prev | near_next
         a = pose[2] + lyaw + angles[hit]
         xs, ys = ox + ranges[hit] * np.cos(a), oy + ranges[hit] * np.sin(a)
+        # Returns from the mapped walls are in the map already; marking them again (grown)
+        # would only narrow every passage.
+        unmapped = self._wall_distance(xs, ys) >= self.params.wall_tolerance
+        xs, ys = xs[unmapped], ys[unmapped]
         occ = self._map_occ.copy()
         mark_obstacles(occ, *self._grid_args, xs, ys, self.params.obstacle_radius)
         return occ

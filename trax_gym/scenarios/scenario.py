@@ -16,6 +16,7 @@ A scenario file (``envs/*.yaml`` or any user file)::
       along: [3.0, 10.0]                      # distance along the path [m]
       lateral: [-0.6, 0.6]                    # offset left of the path [m]
       keep_clear: 0.5                         # from the start footprint and the goal [m]
+      spacing: 1.0                            # clear distance between obstacles [m]
     profile: trax                             # shipped name or a file, relative to this file
     profile_overrides: {truth: {slip_std: 0.01}}
     time_limit: 90.0                          # [s]; truncation at registration
@@ -66,6 +67,9 @@ class RandomObstacles:
     """Offset left of the path [m], [low, high]."""
     keep_clear: float = 0.5
     """Least distance from the start footprint and from the last checkpoint's circle [m]."""
+    spacing: float = 0.05
+    """Least clear distance between two obstacles [m] (their bounding circles): above the
+    chair's width, a draw cannot wall the passage off with two obstacles side by side."""
     movable: bool = False
 
     def __post_init__(self) -> None:
@@ -78,6 +82,7 @@ class RandomObstacles:
             check(a <= b, name, [a, b], "must be [low, high] with low <= high")
         check(self.size[0] > 0, "size", list(self.size), "must be > 0")
         check_finite("keep_clear", self.keep_clear, nonneg=True)
+        check_finite("spacing", self.spacing, nonneg=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,7 +162,7 @@ class Scenario:
                 continue
             if math.hypot(x - goal.x, y - goal.y) < reach + goal.radius + spec.keep_clear:
                 continue
-            if any(math.hypot(x - o.x, y - o.y) < reach + _reach(o) + 0.05 for o in placed):
+            if any(math.hypot(x - o.x, y - o.y) < reach + _reach(o) + spec.spacing for o in placed):
                 continue
             placed.append(ob)
         return self.obstacles + tuple(placed)
