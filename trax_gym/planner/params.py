@@ -99,8 +99,12 @@ class PlannerParams:
             "must satisfy 0 < alpha < beta <= π",
         )
         check(self.dl_floor > 0, "dl_floor", self.dl_floor, "must be > 0")
-        check(0 < self.finish_fraction <= 1, "finish_fraction", self.finish_fraction,
-              "must be in (0, 1]")
+        check(
+            0 < self.finish_fraction <= 1,
+            "finish_fraction",
+            self.finish_fraction,
+            "must be in (0, 1]",
+        )
         a, b, c = self.feedback
         check(a > 0 and b > 0 and c > 0, "feedback", list(self.feedback), "gains must be > 0")
 

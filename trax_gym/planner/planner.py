@@ -138,9 +138,11 @@ class BaseTrajectoryPlanner(Agent):
         path = self.prior.path
         self.segment = path.switch_segment(self.segment, pose[:2])
         goal = path.checkpoints[-1]
-        if self.segment == path.n_segments - 1 and math.hypot(
-            pose[0] - goal.x, pose[1] - goal.y
-        ) <= self.params.finish_fraction * goal.radius:
+        if (
+            self.segment == path.n_segments - 1
+            and math.hypot(pose[0] - goal.x, pose[1] - goal.y)
+            <= self.params.finish_fraction * goal.radius
+        ):
             self.status = Status.FINISHED
         if self.status is not Status.DRIVING:
             return STOP.copy()
