@@ -60,8 +60,8 @@ def open_corner() -> Layout:
 
 
 def wide_corridor() -> Layout:
-    """A 16 m x 2.2 m corridor for unmapped chairs."""
-    return Layout(16.2, 2.4).carve(0.1, 0.1, 16.1, 2.3)
+    """A 16 m x 2.5 m corridor for unmapped chairs."""
+    return Layout(16.2, 2.7).carve(0.1, 0.1, 16.1, 2.6)
 
 
 def office_loop() -> Layout:
@@ -138,17 +138,19 @@ SCENARIOS = {
     ),
     "ChairsInCorridor": dict(
         map="wide_corridor",
-        description="A 2.2 m corridor with 2–4 unmapped chairs at random places (at least 1.2 m "
-        "apart, so a way through exists), seen only by the laser.",
-        checkpoints=[cp(0.8, 1.2, 0.4), cp(15.2, 1.2, 0.5)],
-        start=[0.8, 1.2, 0.0],
+        description="A 2.5 m corridor with 2–4 unmapped chairs at random places beside the path "
+        "(at least 2 m apart, so a way through exists), seen only by the laser.",
+        checkpoints=[cp(0.8, 1.35, 0.4), cp(15.2, 1.35, 0.5)],
+        start=[0.8, 1.35, 0.0],
         random_obstacles=dict(
             count=[2, 4],
             kind="box",
             size=[0.45, 0.6],
             along=[3.0, 13.0],
-            lateral=[-0.6, 0.6],
-            keep_clear=1.0,
+            lateral=[-0.75, 0.75],
+            min_offset=0.35,
+            keep_clear=2.0,
+            spacing=2.0,
         ),
         time_limit=120.0,
     ),

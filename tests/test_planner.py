@@ -203,6 +203,8 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         0.1,
         0.5,
         0.1,
+        n,
+        0.0,
         np.empty(1),
         np.empty(1, np.bool_),
         np.empty((1, 3)),

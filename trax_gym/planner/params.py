@@ -17,16 +17,27 @@ class PlannerParams:
     """Speed signal, constant during the drive (§5.1) [-]: V ≈ 0.30 m/s, the thesis's pleasant
     indoor speed at which the steering model was identified (§4.3)."""
     horizon: int = 56
-    """Prediction horizon N [control periods]: 5.6 s ≈ 1.7 m at 0.30 m/s, a little more than a
-    quarter circle at the minimum turning radius, so a 90° corner is seen whole."""
+    """Prediction horizon N [prediction steps]: 11.2 s ≈ 3.4 m at 0.30 m/s — two quarter
+    circles at the minimum turning radius, so that a chair in the corridor is swerved around
+    from far enough away, and a corner is seen whole."""
+    hard_horizon: int = 28
+    """A collision predicted within this many steps (5.6 s ≈ 1.7 m) rules a candidate out
+    (C = −∞, 5.11); one predicted later only ends its rollout and costs ``tail_penalty``: the
+    far part of a long horizon warns early without forbidding everything in a cluttered
+    corridor. 0 means the whole horizon, as in the thesis."""
+    tail_penalty: float = 3.0
+    """Cost of a collision after the hard horizon, times the unplayed fraction of the horizon."""
+    predict_periods: int = 2
+    """Control periods per prediction step (0.2 s): the steering cannot follow faster changes
+    anyway (delay and slew, §5.3), and a coarser step buys a longer horizon."""
     pieces: int = 4
     """Piecewise-constant u2 pieces per base trajectory (§5.3): 1.4 s each — longer than the
     steering delay and slew, so that each piece is actually driven."""
     levels: tuple[float, ...] = (-0.55, -0.35, -0.18, -0.07, 0.0, 0.07, 0.18, 0.35, 0.6)
     """Steering angles φ [rad] of the pieces (u2 through the inverse steering model): full
     lock both ways, gentle and moderate turns, and straight; 9⁴ = 6561 base trajectories."""
-    replan_steps: int = 5
-    """Replan every 0.5 s (≈ 0.15 m): well inside the horizon (§5.7)."""
+    replan_steps: int = 4
+    """Replan every 4 control periods, 0.4 s (≈ 0.12 m): well inside the horizon (§5.7)."""
     footprint_scale: float = 1.0
     """Scale of the checked footprint points about the footprint's centre (§5.5)."""
     side_points: int = 5
@@ -39,6 +50,10 @@ class PlannerParams:
     obstacle_radius: float = 0.08
     """Laser returns mark the cells within this radius [m] in the local layer: neighbouring
     returns from one obstacle merge into a wall the checked points cannot slip through."""
+    scan_memory: int = 8
+    """Obstacle returns of this many previous replanning scans stay in the layer (in the
+    odometry frame, then dropped): 0 is the thesis's layer from the current scan only; more
+    remembers a chair the chair is passing, which the forward-looking laser no longer sees."""
     wall_tolerance: float = 0.15
     """Returns closer than this [m] to a mapped wall are that wall, already in the map, and are
     not added to the layer (odometry drift of a few centimetres included)."""
@@ -47,7 +62,7 @@ class PlannerParams:
     [m]: lone returns are reflections (phantom obstacles, §1.4), not chairs."""
     j1: float = 1.0
     """Weight of the heading term f(γ) (5.8)."""
-    j2: float = 2.0
+    j2: float = 5.0
     """Weight of the inverse summed distance to the path (5.8)."""
     j3: float = 1.0
     """Weight of the predicted segment switch S (5.8): progress along the path."""
@@ -55,13 +70,16 @@ class PlannerParams:
     """|γ| below which f = 1 (5.9) [rad]."""
     beta: float = 0.6
     """|γ| below which f = 0.5 (5.9) [rad]."""
-    dl_floor: float = 0.5
-    """Guard of J2 / Σ|Δl| against zero [m summed over the horizon]."""
+    dl_floor: float = 5.6
+    """Guard of J2 / Σ|Δl| against zero [m summed over the horizon]: a mean |Δl| of 0.1 m over
+    56 steps. A floor near 0 lets J2 / Σ|Δl| dwarf every other term for candidates on the line,
+    so the chair would keep to the line until an obstacle is too close to swerve around."""
     feedback: tuple[float, float, float] = (1.6, 1.5, 0.5)
     """Gains (a [1/m], b [1/m²], c [1/m³]) of the feedback rule (5.2); a, b, c > 0 and
     ab − c = 1.9 > 0, so the rule is uniformly asymptotically stable (Kanayama & Hartman)."""
-    feedback_steps: int = 5
-    """Controls of the feedback trajectory change every 5 steps (the path length s, §5.4)."""
+    feedback_steps: int = 3
+    """Controls of the feedback trajectory change every 3 prediction steps (0.6 s, the path
+    length s of §5.4)."""
     finish_fraction: float = 0.5
     """The planner stops when its estimate is within this fraction of the goal circle's radius,
     so that a few centimetres of odometry error do not leave it just outside."""
@@ -72,9 +90,22 @@ class PlannerParams:
 
     def __post_init__(self) -> None:
         check_finite("u1", self.u1, positive=True)
-        for name in ("horizon", "pieces", "replan_steps", "feedback_steps", "side_points"):
+        for name in (
+            "horizon",
+            "pieces",
+            "replan_steps",
+            "feedback_steps",
+            "side_points",
+            "predict_periods",
+        ):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 1, name, v, "must be an integer >= 1")
+        check(
+            isinstance(self.scan_memory, int) and self.scan_memory >= 0,
+            "scan_memory",
+            self.scan_memory,
+            "must be an integer >= 0",
+        )
         check(self.horizon % self.pieces == 0, "pieces", self.pieces, "must divide horizon")
         check(
             self.replan_steps < self.horizon,
@@ -90,7 +121,13 @@ class PlannerParams:
         check_finite("map_margin", self.map_margin, nonneg=True)
         check_finite("wall_tolerance", self.wall_tolerance, nonneg=True)
         check_finite("neighbour_tolerance", self.neighbour_tolerance, positive=True)
-        for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed"):
+        check(
+            isinstance(self.hard_horizon, int) and 0 <= self.hard_horizon <= self.horizon,
+            "hard_horizon",
+            self.hard_horizon,
+            "must be an integer in [0, horizon]",
+        )
+        for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed", "tail_penalty"):
             check_finite(name, getattr(self, name), nonneg=True)
         check(
             0 < self.alpha < self.beta <= math.pi,
@@ -122,7 +159,14 @@ class PlannerParams:
 
 
 THESIS_SIZED = PlannerParams(
-    pieces=2, levels=(-0.55, -0.25, 0.0, 0.25, 0.6), side_points=1, map_margin=0.0
+    scan_memory=0,
+    pieces=2,
+    levels=(-0.55, -0.25, 0.0, 0.25, 0.6),
+    side_points=1,
+    map_margin=0.0,
+    predict_periods=1,
+    replan_steps=5,
+    hard_horizon=0,
 )
 """The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
 trajectories) and the 7-point check against the plain map."""

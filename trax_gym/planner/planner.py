@@ -87,7 +87,7 @@ class BaseTrajectoryPlanner(Agent):
         prof = prior.profile
         self._steering = prof.steering
         self._wheelbase = prof.geometry.wheelbase
-        self._dt = 1.0 / prof.rates.control_hz
+        self._dt = p.predict_periods / prof.rates.control_hz  # one prediction step [s]
         self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
@@ -128,6 +128,7 @@ class BaseTrajectoryPlanner(Agent):
         self.plan: Plan | None = None
         self._step_in_plan = 0
         self._stretch: list[float] = []
+        self._memory: list[tuple[np.ndarray, np.ndarray]] = []
         self.layer: np.ndarray | None = None
 
     def parameters(self) -> dict[str, Any]:
@@ -157,7 +158,7 @@ class BaseTrajectoryPlanner(Agent):
             if self.plan is None:
                 self.status = Status.STOPPED  # no clear path: stop and call for help
                 return STOP.copy()
-        u2 = float(self.plan.u2[self._step_in_plan])
+        u2 = float(self.plan.u2[self._step_in_plan // self.params.predict_periods])
         self._step_in_plan += 1
         return np.array([self.params.u1, u2], dtype=np.float32)
 
@@ -192,6 +193,11 @@ class BaseTrajectoryPlanner(Agent):
         # would only narrow every passage.
         unmapped = self._wall_distance(xs, ys) >= self.params.wall_tolerance
         xs, ys = xs[unmapped], ys[unmapped]
+        if self.params.scan_memory > 0:  # the returns of the last few scans, in odometry frame
+            self._memory.append((xs, ys))
+            del self._memory[: -self.params.scan_memory]
+            xs = np.concatenate([m[0] for m in self._memory])
+            ys = np.concatenate([m[1] for m in self._memory])
         occ = self._map_occ.copy()
         mark_obstacles(occ, *self._grid_args, xs, ys, self.params.obstacle_radius)
         return occ
@@ -222,6 +228,8 @@ class BaseTrajectoryPlanner(Agent):
             p.alpha,
             p.beta,
             p.dl_floor,
+            p.hard_horizon or p.horizon,
+            p.tail_penalty,
             *out,
             self._no_poses if poses is None else poses,
         )

@@ -58,6 +58,8 @@ def evaluate_candidates(
     alpha,
     beta,
     dl_floor,
+    hard_steps,
+    tail_penalty,
     score,
     collided,
     end_pose,
@@ -70,7 +72,11 @@ def evaluate_candidates(
     tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
     in the body frame; occ [rows, cols] the occupancy grid with its resolution and origin
     (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the current segment;
-    criterion weights. A rollout that enters the goal circle ends there (S = 1). Writes
+    criterion weights. A predicted collision within the first ``hard_steps`` steps is fatal
+    (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty`` times the
+    unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl|
+    of a shortened rollout is scaled to N steps. A rollout that enters the goal circle ends there
+    (S = 1). Writes
     score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
     poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
     skip).
@@ -86,6 +92,7 @@ def evaluate_candidates(
         sum_dl = 0.0
         hit = False
         moved_on = False
+        played = horizon
         for k in range(horizon):
             x, y, th = arc_core(x, y, th, s, s * tan_phi[c, k] / wheelbase)  # (2.15)–(2.16)
             if keep:
@@ -106,6 +113,7 @@ def evaluate_candidates(
                     hit = True
                     break
             if hit:
+                played = k
                 break
             new_seg = switch_segment_core(frames, circles, seg, x, y)  # §5.2
             if new_seg != seg:
@@ -119,17 +127,20 @@ def evaluate_candidates(
                     for j in range(k + 1, horizon):
                         poses[c, j, 0], poses[c, j, 1], poses[c, j, 2] = x, y, th
                 break
-        collided[c] = hit
+        fatal = hit and played < hard_steps
+        collided[c] = fatal
         switched[c] = moved_on
         end_pose[c, 0], end_pose[c, 1], end_pose[c, 2] = x, y, th
-        if hit:
+        if fatal:
             score[c] = -np.inf  # (5.11)
             continue
+        if hit:  # beyond the hard horizon: the rollout ends at the collision
+            sum_dl *= horizon / max(played, 1)
         gamma = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi  # (5.7)
         f = 1.0 if abs(gamma) < alpha else (0.5 if abs(gamma) < beta else 0.0)  # (5.9)
-        score[c] = (
-            j1 * f + j2 / max(sum_dl, dl_floor) + j3 * (1.0 if moved_on else 0.0)
-        )  # (5.8), (5.10)
+        score[c] = j1 * f + j2 / max(sum_dl, dl_floor) + j3 * (1.0 if moved_on else 0.0)  # (5.8)
+        if hit:
+            score[c] -= tail_penalty * (1.0 - played / horizon)
 
 
 @njit(cache=True)

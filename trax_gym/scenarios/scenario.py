@@ -15,6 +15,7 @@ A scenario file (``envs/*.yaml`` or any user file)::
       size: [0.45, 0.6]                       # side (box) or diameter (circle) [m]
       along: [3.0, 10.0]                      # distance along the path [m]
       lateral: [-0.6, 0.6]                    # offset left of the path [m]
+      min_offset: 0.2                         # least |offset| [m]
       keep_clear: 0.5                         # from the start footprint and the goal [m]
       spacing: 1.0                            # clear distance between obstacles [m]
     profile: trax                             # shipped name or a file, relative to this file
@@ -65,6 +66,9 @@ class RandomObstacles:
     """Distance along the path from its first checkpoint [m], [low, high]."""
     lateral: tuple[float, float] = (-0.5, 0.5)
     """Offset left of the path [m], [low, high]."""
+    min_offset: float = 0.0
+    """Least |offset| from the path [m]: above 0, obstacles stand beside the path and leave
+    the other side open."""
     keep_clear: float = 0.5
     """Least distance from the start footprint and from the last checkpoint's circle [m]."""
     spacing: float = 0.05
@@ -82,6 +86,7 @@ class RandomObstacles:
             check(a <= b, name, [a, b], "must be [low, high] with low <= high")
         check(self.size[0] > 0, "size", list(self.size), "must be > 0")
         check_finite("keep_clear", self.keep_clear, nonneg=True)
+        check_finite("min_offset", self.min_offset, nonneg=True)
         check_finite("spacing", self.spacing, nonneg=True)
 
 
@@ -145,6 +150,8 @@ class Scenario:
             s = rng.uniform(*spec.along)
             off = rng.uniform(*spec.lateral)
             size = rng.uniform(*spec.size)
+            if abs(off) < spec.min_offset:
+                continue
             x, y, heading = point_along(self.path, s)
             x, y = x - off * math.sin(heading), y + off * math.cos(heading)
             yaw = rng.uniform(-math.pi, math.pi)
