@@ -5,7 +5,7 @@ description: A 2.5 m corridor with 2–4 unmapped chairs at random places beside
 map: ../maps/wide_corridor.yaml
 checkpoints:
 - [0.8, 1.35, 0.4]
-- [15.2, 1.35, 0.5]
+- [14.8, 1.35, 0.5]
 start: [0.8, 1.35, 0.0]
 random_obstacles:
   count: [2, 4]

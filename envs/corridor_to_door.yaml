@@ -4,7 +4,8 @@ description: 'Thesis §5.9: along a 1.8 m corridor, then a sharp left through a 
 map: ../maps/corridor_door.yaml
 checkpoints:
 - [0.8, 1.0, 0.4]
-- [6.0, 1.0, 0.4]
+- [6.5, 0.6, 0.4]
+- [8.0, 1.6, 0.3]
 - [8.0, 1.95, 0.3]
 - [8.0, 5.0, 0.5]
 start: [0.8, 1.0, 0.0]

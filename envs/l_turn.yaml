@@ -5,7 +5,7 @@ map: ../maps/l_turn.yaml
 checkpoints:
 - [0.8, 1.1, 0.4]
 - [9.1, 1.1, 0.7]
-- [9.1, 7.3, 0.5]
+- [9.1, 6.8, 0.5]
 start: [0.8, 1.1, 0.0]
 profile: trax
 time_limit: 90.0

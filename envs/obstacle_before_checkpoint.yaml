@@ -6,7 +6,7 @@ map: ../maps/open_corner.yaml
 checkpoints:
 - [0.8, 1.35, 0.4]
 - [10.85, 1.35, 0.5]
-- [10.85, 9.0, 0.5]
+- [10.85, 8.6, 0.5]
 start: [0.8, 1.35, 0.0]
 obstacles:
 - {kind: box, x: 10.85, y: 1.35, yaw: 0.0, length: 0.8, width: 0.8}

@@ -5,9 +5,10 @@ description: 'Three rooms and a corridor: in through a door, room to room throug
 map: ../maps/office_loop.yaml
 checkpoints:
 - [0.8, 1.1, 0.4]
-- [3.475, 1.1, 0.5]
-- [3.475, 2.15, 0.3]
-- [3.3, 4.3, 0.5]
+- [3.0, 0.7, 0.4]
+- [4.075, 1.7, 0.3]
+- [4.075, 2.15, 0.3]
+- [2.6, 4.0, 0.5]
 - [4.8, 4.3, 0.3]
 - [7.0, 4.3, 0.5]
 - [8.8, 4.3, 0.3]

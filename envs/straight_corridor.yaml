@@ -4,7 +4,7 @@ description: 'A straight 14 m x 1.6 m corridor: the easiest path following.'
 map: ../maps/straight_corridor.yaml
 checkpoints:
 - [0.8, 0.9, 0.4]
-- [13.2, 0.9, 0.5]
+- [12.8, 0.9, 0.5]
 start: [0.8, 0.9, 0.0]
 profile: trax
 time_limit: 90.0

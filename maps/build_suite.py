@@ -6,7 +6,8 @@ Every map is drawn with rectangles (trax_gym.scenarios.layout.Layout) at 0.05 m 
 least 0.1 m thick; the numbers below are the geometry, in metres, map frame origin at the lower
 left. Run it again after changing a number; it rewrites the files. Dimensions fit the chair
 (footprint 1.10 m x 0.65 m, minimum turning radius about 1.1 m left and 1.2 m right): doors
-0.8–1.0 m, corridors 1.2–2.5 m.
+0.8–1.0 m, corridors 1.2–2.5 m. Every goal leaves room for the chair's front (0.85 m ahead of
+the rear axle) before the wall behind it.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def office_loop() -> Layout:
     lay.carve(0.1, 0.1, 13.1, 2.1)  # corridor, y 0.1-2.1
     for x0 in (1.0, 5.0, 9.0):  # rooms x0..x0+3.6, y 2.2..6.3 (wall 2.1-2.2 below)
         lay.carve(x0, 2.2, x0 + 3.6, 6.3)
-    lay.carve(3.0, 2.05, 3.95, 2.25)  # door corridor → A
+    lay.carve(3.6, 2.05, 4.55, 2.25)  # door corridor → A
     lay.carve(4.55, 3.8, 5.05, 4.75)  # door A → B (through the 0.4 m wall)
     lay.carve(8.55, 3.8, 9.05, 4.75)  # door B → C
     lay.carve(11.15, 2.05, 12.1, 2.25)  # door C → corridor
@@ -86,14 +87,14 @@ SCENARIOS = {
     "StraightCorridor": dict(
         map="straight_corridor",
         description="A straight 14 m x 1.6 m corridor: the easiest path following.",
-        checkpoints=[cp(0.8, 0.9, 0.4), cp(13.2, 0.9, 0.5)],
+        checkpoints=[cp(0.8, 0.9, 0.4), cp(12.8, 0.9, 0.5)],
         start=[0.8, 0.9, 0.0],
         time_limit=90.0,
     ),
     "LTurn": dict(
         map="l_turn",
         description="A 2.0 m corridor with a 90° left corner.",
-        checkpoints=[cp(0.8, 1.1, 0.4), cp(9.1, 1.1, 0.7), cp(9.1, 7.3, 0.5)],
+        checkpoints=[cp(0.8, 1.1, 0.4), cp(9.1, 1.1, 0.7), cp(9.1, 6.8, 0.5)],
         start=[0.8, 1.1, 0.0],
         time_limit=90.0,
     ),
@@ -101,7 +102,13 @@ SCENARIOS = {
         map="corridor_door",
         description="Thesis §5.9: along a 1.8 m corridor, then a sharp left through a 1.0 m "
         "door into a room.",
-        checkpoints=[cp(0.8, 1.0, 0.4), cp(6.0, 1.0, 0.4), cp(8.0, 1.95, 0.3), cp(8.0, 5.0, 0.5)],
+        checkpoints=[
+            cp(0.8, 1.0, 0.4),
+            cp(6.5, 0.6, 0.4),
+            cp(8.0, 1.6, 0.3),
+            cp(8.0, 1.95, 0.3),
+            cp(8.0, 5.0, 0.5),
+        ],
         start=[0.8, 1.0, 0.0],
         time_limit=90.0,
     ),
@@ -109,7 +116,7 @@ SCENARIOS = {
         map="corridor_door",
         description="Thesis §5.9, the easy way: from the room straight through the 1.0 m door, "
         "then east along the corridor.",
-        checkpoints=[cp(8.0, 5.5, 0.4), cp(8.0, 1.95, 0.3), cp(9.5, 1.0, 0.5), cp(13.3, 1.0, 0.5)],
+        checkpoints=[cp(8.0, 5.5, 0.4), cp(8.0, 1.95, 0.3), cp(9.5, 1.0, 0.5), cp(12.8, 1.0, 0.5)],
         start=[8.0, 5.5, -math.pi / 2],
         time_limit=90.0,
     ),
@@ -131,7 +138,7 @@ SCENARIOS = {
         map="open_corner",
         description="Thesis Fig. 5.1: an unmapped box stands on the corner checkpoint; the "
         "chair must switch segments by the distance rule.",
-        checkpoints=[cp(0.8, 1.35, 0.4), cp(10.85, 1.35, 0.5), cp(10.85, 9.0, 0.5)],
+        checkpoints=[cp(0.8, 1.35, 0.4), cp(10.85, 1.35, 0.5), cp(10.85, 8.6, 0.5)],
         start=[0.8, 1.35, 0.0],
         obstacles=[dict(kind="box", x=10.85, y=1.35, yaw=0.0, length=0.8, width=0.8)],
         time_limit=120.0,
@@ -140,7 +147,7 @@ SCENARIOS = {
         map="wide_corridor",
         description="A 2.5 m corridor with 2–4 unmapped chairs at random places beside the path "
         "(at least 2 m apart, so a way through exists), seen only by the laser.",
-        checkpoints=[cp(0.8, 1.35, 0.4), cp(15.2, 1.35, 0.5)],
+        checkpoints=[cp(0.8, 1.35, 0.4), cp(14.8, 1.35, 0.5)],
         start=[0.8, 1.35, 0.0],
         random_obstacles=dict(
             count=[2, 4],
@@ -160,9 +167,10 @@ SCENARIOS = {
         "doors, out through a fourth, back along the corridor.",
         checkpoints=[
             cp(0.8, 1.1, 0.4),
-            cp(3.475, 1.1, 0.5),
-            cp(3.475, 2.15, 0.3),
-            cp(3.3, 4.3, 0.5),
+            cp(3.0, 0.7, 0.4),
+            cp(4.075, 1.7, 0.3),
+            cp(4.075, 2.15, 0.3),
+            cp(2.6, 4.0, 0.5),
             cp(4.8, 4.3, 0.3),
             cp(7.0, 4.3, 0.5),
             cp(8.8, 4.3, 0.3),

@@ -40,13 +40,15 @@ class PlannerParams:
     """Replan every 4 control periods, 0.4 s (≈ 0.12 m): well inside the horizon (§5.7)."""
     footprint_scale: float = 1.0
     """Scale of the checked footprint points about the footprint's centre (§5.5)."""
-    side_points: int = 5
+    side_points: int = 8
     """Checked points along each long side between the corners: 1 is the thesis's 7-point check
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
-    chair turns in the door; 5 (0.18 m apart) cannot miss a wall grown by ``map_margin``."""
-    map_margin: float = 0.05
-    """The map's walls are grown by this [m] for the check (0 for the thesis's map): one cell,
-    so that a 0.1 m wall is thicker than the spacing of the checked points."""
+    chair turns in the door; 8 (0.12 m apart) cannot miss a 0.1 m wall grown by ``map_margin``
+    on both sides."""
+    map_margin: float = 0.025
+    """The map's walls are grown by this [m] for the check (0 for the thesis's map). Half a
+    cell: enough with 8 side points; a whole cell (0.05) made 1.0 m doors too narrow to enter
+    from a corridor (0 of 8 CorridorToDoor runs against 12 of 12)."""
     obstacle_radius: float = 0.08
     """Laser returns mark the cells within this radius [m] in the local layer: neighbouring
     returns from one obstacle merge into a wall the checked points cannot slip through."""
