@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 benchmark: $(STAMP)
-	$(BIN)/trax-gym demo
+	$(BIN)/trax-gym benchmark
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -3,6 +3,8 @@
     trax-gym demo [--profile trax] [--seconds 40] [--seed 0]
     trax-gym show SCENARIO [--out FILE.png] [--seed 0] [--steps 0]
     trax-gym scenarios
+    trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario FILE ...]
+                       [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
 
 ``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
 with a small heading controller on odometry (the steering set through the inverse steering
@@ -116,11 +118,33 @@ def main(argv: list[str] | None = None) -> int:
     show.add_argument("--seed", type=int, default=0, help="seed for random obstacles")
     show.add_argument("--steps", type=int, default=0, help="drive this many steps first")
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    bench = sub.add_parser("benchmark", help="score agents on scenarios over seeds")
+    bench.add_argument(
+        "--suite",
+        default="default",
+        help="default (thesis scenarios + a ladder slice), thesis, ladder or all",
+    )
+    bench.add_argument(
+        "--scenario",
+        action="append",
+        help="a scenario name or YAML file (repeatable; replaces --suite)",
+    )
+    bench.add_argument("--agents", help="comma-separated agent names (default: all)")
+    bench.add_argument("--seeds", type=int, default=3, help="episodes per agent and scenario")
+    bench.add_argument("--workers", type=int, default=2, help="worker processes")
+    bench.add_argument(
+        "--out",
+        default=time.strftime("results/%Y%m%d-%H%M%S"),
+        help="output folder (default: results/<date-time>)",
+    )
+    bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
     args = parser.parse_args(argv)
-    commands = {"demo": _demo, "show": _show, "scenarios": _scenarios}
+    from trax_gym.benchmark.runner import main as _benchmark
+
+    commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
     try:
         return commands[args.command](args)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"trax-gym: error: {exc}", file=sys.stderr)
         return 2
 

@@ -77,8 +77,13 @@ class EpisodeRecord:
 
 
 def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
-    """Run one episode of ``agent_name`` on the registered scenario ``scenario``."""
-    env = gym.make(f"trax_gym/{scenario}-v0")
+    """Run one episode of ``agent_name`` on ``scenario``: a registered name or a scenario file."""
+    if scenario.endswith((".yaml", ".yml")):
+        from trax_gym.envs import make_scenario
+
+        env = make_scenario(scenario)
+    else:
+        env = gym.make(f"trax_gym/{scenario}-v0")
     seed = episode_seed(scenario, agent_name, index)
     obs, info = env.reset(seed=seed)
     scenario_data = getattr(env.unwrapped, "scenario")  # noqa: B009 - a TraxEnv's, untyped here

@@ -1,0 +1,330 @@
+"""``trax-gym benchmark``: agents × scenarios × seeds → records, a summary, pictures.
+
+A run writes into its output folder:
+
+- ``episodes.jsonl`` — line 1 a header (schema version, package versions, profile, agent
+  parameters, the exact command), then one JSON record per finished episode, appended as it
+  finishes: an interrupted run keeps everything finished, and ``--resume`` runs only what is
+  missing. Seeds derive from (scenario, agent, episode index), so results do not depend on the
+  number of workers or the order;
+- ``summary.md`` and ``summary.csv`` — per agent and scenario: episodes, success, collision,
+  stopped (called for help), timeout and error rates, median time to goal, path length,
+  cross-track error, least clearance and compute time;
+- ``<scenario>.png`` — the map with every episode's true trace per agent, collisions (red x) and
+  stops (magenta) marked.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import shlex
+import statistics
+import sys
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SCHEMA = 1
+THESIS = [
+    "StraightCorridor",
+    "LTurn",
+    "CorridorToDoor",
+    "DoorToCorridor",
+    "DoubleSharpRight",
+    "ObstacleBeforeCheckpoint",
+    "ChairsInCorridor",
+    "OfficeLoop",
+]
+DEFAULT_LADDER = ["Ladder00", "Ladder15", "Ladder30", "Ladder45", "Ladder55"]
+AGENT_COLOURS = [(40, 120, 40), (30, 90, 200), (200, 120, 0), (150, 40, 160), (0, 150, 150)]
+
+
+def suite(name: str) -> list[str]:
+    """Scenario names of a suite: ``default``, ``thesis``, ``ladder`` or ``all``."""
+    from trax_gym.scenarios.ladder import LADDER_LEVELS
+
+    ladder = [f"Ladder{i:02d}" for i in range(LADDER_LEVELS)]
+    suites = {
+        "default": THESIS + DEFAULT_LADDER,
+        "thesis": THESIS,
+        "ladder": ladder,
+        "all": THESIS + ladder,
+    }
+    if name not in suites:
+        raise ValueError(f"unknown suite {name!r}; suites: {sorted(suites)}")
+    return suites[name]
+
+
+def _job(scenario: str, agent: str, index: int) -> dict[str, Any]:
+    from trax_gym.benchmark.episodes import run_episode
+
+    started = time.perf_counter()
+    try:
+        record = run_episode(scenario, agent, index).to_dict()
+    except Exception:  # one failing episode is recorded, the run goes on
+        record = {
+            "scenario": scenario,
+            "agent": agent,
+            "index": index,
+            "outcome": "error",
+            "error": traceback.format_exc(),
+        }
+    record["wall_s"] = round(time.perf_counter() - started, 3)
+    return record
+
+
+def _header(agents: list[str], command: str) -> dict[str, Any]:
+    import gymnasium
+    import numba
+    import pymunk
+
+    import trax_gym
+    from trax_gym.benchmark.episodes import make_agent
+    from trax_gym.envs import TraxEnv
+
+    env = TraxEnv("StraightCorridor")
+    from trax_gym.agents import Prior
+
+    prior = Prior.from_scenario(env.scenario)
+    return {
+        "schema": SCHEMA,
+        "kind": "trax-gym benchmark episodes",
+        "command": command,
+        "versions": {
+            "trax_gym": trax_gym.__version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "gymnasium": gymnasium.__version__,
+            "pymunk": pymunk.version,
+            "numba": numba.__version__,
+        },
+        "profile": env.scenario.profile.name,
+        "agents": {a: make_agent(a, prior).parameters() for a in agents},
+        "fields": [
+            "scenario",
+            "agent",
+            "index",
+            "seed",
+            "outcome",
+            "time",
+            "steps",
+            "path_length",
+            "max_cross_track",
+            "rms_cross_track",
+            "min_clearance",
+            "compute_ms_median",
+            "compute_ms_p95",
+            "trace",
+            "wall_s",
+        ],
+    }
+
+
+def read_records(path: Path) -> list[dict[str, Any]]:
+    """The episode records of an ``episodes.jsonl`` (a torn last line is skipped)."""
+    records = []
+    with path.open(encoding="utf-8") as f:
+        for i, line in enumerate(f):
+            if i == 0 or not line.strip():
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue  # the last line of an interrupted run
+    return records
+
+
+def run(
+    scenarios: list[str],
+    agents: list[str],
+    seeds: int,
+    out: Path,
+    *,
+    workers: int = 2,
+    resume: bool = False,
+    command: str = "",
+) -> list[dict[str, Any]]:
+    """Run what is missing, append records, write the summary and pictures; return records."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "episodes.jsonl"
+    if path.exists() and not resume:
+        raise FileExistsError(f"{path} exists: pass --resume to complete it, or another --out")
+    done = read_records(path) if path.exists() else []
+    if not path.exists():
+        path.write_text(json.dumps(_header(agents, command)) + "\n", encoding="utf-8")
+    have = {(r["scenario"], r["agent"], r["index"]) for r in done}
+    jobs = [
+        (s, a, i) for s in scenarios for a in agents for i in range(seeds) if (s, a, i) not in have
+    ]
+    records = list(done)
+    if jobs:
+        with (
+            ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool,
+            path.open("a", encoding="utf-8") as f,
+            tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr) as bar,
+        ):
+            futures = [pool.submit(_job, *job) for job in jobs]
+            for fut in as_completed(futures):
+                rec = fut.result()
+                f.write(json.dumps(rec) + "\n")
+                f.flush()
+                records.append(rec)
+                bar.set_postfix_str(f"{rec['scenario']} {rec['agent']}: {rec['outcome']}")
+                bar.update()
+    key = {
+        (s, a, i): n
+        for n, (s, a, i) in enumerate(
+            (s, a, i) for s in scenarios for a in agents for i in range(seeds)
+        )
+    }
+    records = sorted(
+        (r for r in records if (r["scenario"], r["agent"], r["index"]) in key),
+        key=lambda r: key[(r["scenario"], r["agent"], r["index"])],
+    )
+    rows = summarise(records)
+    (out / "summary.md").write_text(markdown(rows) + "\n", encoding="utf-8")
+    (out / "summary.csv").write_text(csv(rows), encoding="utf-8")
+    draw(records, scenarios, agents, out)
+    return records
+
+
+OUTCOMES = ("success", "collision", "stopped", "timeout", "finished-off-goal", "error")
+
+
+def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (agent, scenario): rates and medians over its episodes."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r["agent"], r["scenario"]), []).append(r)
+    rows = []
+    for (agent, scenario), recs in groups.items():
+        ok = [r for r in recs if r["outcome"] != "error"]
+        wins = [r for r in ok if r["outcome"] == "success"]
+
+        def med(field: str, rs: list[dict[str, Any]] = ok) -> float:
+            return statistics.median(r[field] for r in rs) if rs else math.nan
+
+        row = {"agent": agent, "scenario": scenario, "episodes": len(recs)}
+        for o in OUTCOMES:
+            row[o] = sum(r["outcome"] == o for r in recs) / len(recs)
+        row.update(
+            time_to_goal=med("time", wins),
+            path_length=med("path_length", wins),
+            rms_cross_track=med("rms_cross_track"),
+            max_cross_track=med("max_cross_track"),
+            min_clearance=min((r["min_clearance"] for r in ok), default=math.nan),
+            compute_ms=med("compute_ms_median"),
+        )
+        rows.append(row)
+    return rows
+
+
+_COLUMNS = [
+    ("agent", "agent", "{}"),
+    ("scenario", "scenario", "{}"),
+    ("n", "episodes", "{}"),
+    ("success", "success", "{:.0%}"),
+    ("collision", "collision", "{:.0%}"),
+    ("stopped", "stopped", "{:.0%}"),
+    ("timeout", "timeout", "{:.0%}"),
+    ("time to goal [s]", "time_to_goal", "{:.1f}"),
+    ("path [m]", "path_length", "{:.1f}"),
+    ("RMS Δl [m]", "rms_cross_track", "{:.2f}"),
+    ("max Δl [m]", "max_cross_track", "{:.2f}"),
+    ("min clearance [m]", "min_clearance", "{:.3f}"),
+    ("compute [ms/step]", "compute_ms", "{:.2f}"),
+]
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The summary as a Markdown table."""
+    head = "| " + " | ".join(c[0] for c in _COLUMNS) + " |"
+    rule = "|" + "|".join("---" if i < 2 else "---:" for i in range(len(_COLUMNS))) + "|"
+    lines = [head, rule]
+    for row in rows:
+        cells = []
+        for _, key, fmt in _COLUMNS:
+            v = row[key]
+            cells.append("–" if isinstance(v, float) and math.isnan(v) else fmt.format(v))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def csv(rows: list[dict[str, Any]]) -> str:
+    """The summary as CSV with named columns."""
+    keys = list(rows[0]) if rows else []
+    out = [",".join(keys)]
+    out += [",".join(str(row[k]) for k in keys) for row in rows]
+    return "\n".join(out) + "\n"
+
+
+def draw(records, scenarios, agents, out: Path) -> None:
+    """One picture per scenario: every episode's trace, by agent; collisions and stops marked."""
+    from PIL import Image
+
+    from trax_gym.envs import resolve_scenario
+    from trax_gym.render import Renderer, SceneView
+
+    for name in scenarios:
+        recs = [r for r in records if r["scenario"] == name and r.get("trace")]
+        if not recs:
+            continue
+        sc = resolve_scenario(name)
+        traces, markers = [], []
+        for r in recs:
+            colour = AGENT_COLOURS[agents.index(r["agent"]) % len(AGENT_COLOURS)]
+            pts = np.asarray(r["trace"])
+            traces.append((pts, colour))
+            if r["outcome"] == "collision":
+                markers.append((float(pts[-1, 0]), float(pts[-1, 1]), "collision"))
+            elif r["outcome"] == "stopped":
+                markers.append((float(pts[-1, 0]), float(pts[-1, 1]), "stop"))
+        legend = ", ".join(f"{a}" for a in agents)
+        view = SceneView(
+            grid=sc.grid,
+            path=sc.path,
+            traces=tuple(traces),
+            markers=tuple(markers),
+            title=f"{name}: {len(recs)} episodes ({legend})",
+        )
+        Image.fromarray(Renderer(sc.grid).draw(view)).save(out / f"{name}.png")
+
+
+def main(args) -> int:
+    """Entry of ``trax-gym benchmark`` (arguments parsed by trax_gym.cli)."""
+    from trax_gym.benchmark.episodes import AGENTS, _register_defaults
+
+    _register_defaults()
+    scenarios = list(args.scenario) if args.scenario else suite(args.suite)
+    agents = args.agents.split(",") if args.agents else sorted(AGENTS)
+    unknown = [a for a in agents if a not in AGENTS]
+    if unknown:
+        raise ValueError(f"unknown agent(s) {unknown}; known agents: {sorted(AGENTS)}")
+    out = Path(args.out)
+    command = "trax-gym " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    started = time.perf_counter()
+    records = run(
+        scenarios,
+        agents,
+        args.seeds,
+        out,
+        workers=args.workers,
+        resume=args.resume,
+        command=command,
+    )
+    print(markdown(summarise(records)))
+    print(
+        f"\n{len(records)} episodes in {time.perf_counter() - started:.0f} s; wrote "
+        f"{out / 'episodes.jsonl'}, {out / 'summary.md'}, {out / 'summary.csv'} and one "
+        f"picture per scenario in {out}/"
+    )
+    return 0
