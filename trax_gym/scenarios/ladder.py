@@ -34,8 +34,9 @@ RESOLUTION = 0.05
 """Map resolution [m/cell]."""
 WALL = 0.1
 """Thickness of the wall that holds the door [m]."""
-APPROACH = 5.0
-"""Approach corridor, from its closed end to the door wall [m]."""
+APPROACH = 9.0
+"""Approach corridor, from its closed end to the door wall [m]: long enough for the unmapped
+boxes to stand 3 m or more from the start and 2 m or more before the door."""
 AFTER_DOOR = 1.5
 """Door wall (far face) to the turn point on the centre line [m]; more in corridors wider than
 2.5 m so that the exit corridor never reaches back to the door wall (0.6 × width)."""
@@ -587,10 +588,10 @@ def build_passage(
     Checkpoints (x, y, radius): the start (0.4 m), 0.3 m before and after the door wall
     (0.3 m), the turn point (0.4 m) and the goal, 3.9 m into the exit corridor (0.4 m). The
     start pose is the first checkpoint, heading along the corridor. The unmapped boxes (0.45–0.55
-    m) are drawn in the approach or, chosen by ``spec.seed``, in the exit corridor, never in the
-    door or the corner. Time limit: :data:`LADDER_TIME_LIMIT` (the same for every passage, so
-    the ids can be registered without building the maps). Raises ConfigError if the corridor is
-    too narrow for the start pose.
+    m) are drawn in the approach corridor beside the centre line, 3 m or more from the start and
+    2 m before the door, never in the door or the corner. Time limit: :data:`LADDER_TIME_LIMIT`
+    (the same for every passage, so the ids can be registered without building the maps).
+    Raises ConfigError if the corridor is too narrow for the start pose.
     """
     profile = load_profile("trax") if profile is None else profile
     grid, geo = _passage_grid(spec, name)
@@ -605,13 +606,13 @@ def build_passage(
         tuple(goal),
     ]
     path = GlobalPath.from_points(points, np.array([0.4, 0.3, 0.3, 0.4, 0.4]))
-    s_turn = geo.x_turn - geo.x_start
     w = spec.corridor_width
-    lateral = max(0.0, 0.5 * w - 0.3)
-    if np.random.default_rng(spec.seed).random() < 0.5:
-        along, where = (1.9, geo.x_door - 0.6 - geo.x_start), "approach"
-    else:
-        along, where = (s_turn + 0.5 * w + 0.6, s_turn + GOAL_ALONG - 1.3), "exit"
+    lateral = max(0.3, 0.5 * w - 0.3)
+    # The boxes stand in the approach corridor beside the centre line (0.3 m or more off it),
+    # 3 m or more from the start (the thesis starts with no obstacle close, §4.2.2), 2 m or more
+    # before the door and 2 m apart: a car-like chair needs that much room to swerve around one
+    # and line up for the next, or for the door.
+    along, where = (3.0, geo.x_door - 2.0 - geo.x_start), "approach"
     random_obstacles = None
     if spec.obstacle_count > 0:
         random_obstacles = RandomObstacles(
@@ -620,6 +621,9 @@ def build_passage(
             size=(0.45, 0.55),
             along=along,
             lateral=(-lateral, lateral),
+            min_offset=0.3,
+            keep_clear=2.0,
+            spacing=2.0,
         )
     deg = math.degrees(spec.turn_angle)
     turn_text = "straight on" if deg == 0 else f"a {abs(deg):.0f}° {'left' if deg > 0 else 'right'}"
