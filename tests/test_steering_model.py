@@ -86,3 +86,10 @@ def test_through_builds_a_continuous_piece():
     side = TansigSide.through(u2_zero=0.01, u2_sat=0.09, phi_sat=0.6, steepness=25, centre=0.05)
     assert side.angle(0.01) == pytest.approx(0.0, abs=1e-12)
     assert side.angle(0.09) == pytest.approx(0.6)
+
+
+def test_inverse_at_the_dead_band_edge_survives_float32(model):
+    for phi in (1e-4, -1e-4):
+        u2 = np.float32(model.u2_for_angle(phi))
+        assert abs(float(u2)) >= model.dead_band  # still outside the dead band
+        assert np.sign(float(u2)) == np.sign(phi)

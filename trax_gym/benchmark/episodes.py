@@ -34,9 +34,11 @@ def make_agent(name: str, prior: Prior) -> Agent:
 
 def _register_defaults() -> None:
     if "base-trajectory" not in AGENTS:
+        from trax_gym.agents.trackers import register_trackers
         from trax_gym.planner import BaseTrajectoryPlanner
 
         register_agent("base-trajectory", BaseTrajectoryPlanner)
+        register_trackers()
 
 
 def episode_seed(scenario: str, agent: str, index: int) -> int:

@@ -210,12 +210,12 @@ class GlobalPath:
             self.frames, self.circles, segment, float(point[0]), float(point[1])
         )
 
-    def reached_goal(self, point, segment: int) -> bool:
+    def reached_goal(self, point, segment: int, fraction: float = 1.0) -> bool:
         """Whether ``point`` (x, y), following ``segment``, has arrived: on the last segment and
-        inside the last checkpoint's circle (a loop may pass the goal earlier on)."""
+        within ``fraction`` of the last checkpoint's radius (a loop may pass the goal earlier)."""
         goal = self.checkpoints[-1]
         return segment == self.n_segments - 1 and (
-            math.hypot(point[0] - goal.x, point[1] - goal.y) <= goal.radius
+            math.hypot(point[0] - goal.x, point[1] - goal.y) <= fraction * goal.radius
         )
 
     def arc_length(self, segment: int, point) -> float:

@@ -33,6 +33,9 @@ from trax_gym.config import check, check_finite
 P_CR1, P_CR2, P_CR3, P_CR4, P_CL1, P_CL2, P_CL3, P_CL4 = range(8)
 P_DEAD, P_UR_SAT, P_UL_SAT, P_COUPLING, P_U1_REF = range(8, 13)
 N_PARAMS = 13
+_EDGE = 1.0 + 1e-6
+"""The inverse answers just outside the dead band's edge, so that a command rounded to float32
+(the env's action dtype) still leaves the dead band."""
 
 
 @njit(cache=True)
@@ -83,7 +86,7 @@ def steering_u2_core(phi: float, u1: float, p: np.ndarray) -> float:
         if phi >= hi:
             u = p[P_UL_SAT]
         elif phi <= lo:
-            u = p[P_DEAD]
+            u = p[P_DEAD] * _EDGE
         else:
             u = tansig_piece_inverse(phi, p[P_CL1], p[P_CL2], p[P_CL3], p[P_CL4])
     elif phi < 0.0:
@@ -92,7 +95,7 @@ def steering_u2_core(phi: float, u1: float, p: np.ndarray) -> float:
         if phi <= lo:
             u = p[P_UR_SAT]
         elif phi >= hi:
-            u = -p[P_DEAD]
+            u = -p[P_DEAD] * _EDGE
         else:
             u = tansig_piece_inverse(phi, p[P_CR1], p[P_CR2], p[P_CR3], p[P_CR4])
     else:

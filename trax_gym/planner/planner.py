@@ -138,12 +138,7 @@ class BaseTrajectoryPlanner(Agent):
         pose = np.asarray(observation["pose"], dtype=float)
         path = self.prior.path
         self.segment = path.switch_segment(self.segment, pose[:2])
-        goal = path.checkpoints[-1]
-        if (
-            self.segment == path.n_segments - 1
-            and math.hypot(pose[0] - goal.x, pose[1] - goal.y)
-            <= self.params.finish_fraction * goal.radius
-        ):
+        if path.reached_goal(pose[:2], self.segment, self.params.finish_fraction):
             self.status = Status.FINISHED
         if self.status is not Status.DRIVING:
             return STOP.copy()
