@@ -43,12 +43,16 @@ class PlannerParams:
     side_points: int = 8
     """Checked points along each long side between the corners: 1 is the thesis's 7-point check
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
-    chair turns in the door; 8 (0.12 m apart) cannot miss a 0.1 m wall grown by ``map_margin``
-    on both sides."""
-    map_margin: float = 0.025
-    """The map's walls are grown by this [m] for the check (0 for the thesis's map). Half a
-    cell: enough with 8 side points; a whole cell (0.05) made 1.0 m doors too narrow to enter
-    from a corridor (0 of 8 CorridorToDoor runs against 12 of 12)."""
+    chair turns in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall
+    of the maps plus a cell."""
+    map_margin: float = 0.0
+    """The map's walls are grown by this [m] for the check (the thesis: 0). The grid quantises
+    it to whole cells: any margin up to 0.05 m grows the walls by one cell, which made 1.0 m
+    doors impossible to enter from a corridor (0 of 8 CorridorToDoor runs, against 20 of 20
+    without). The price: in a passage as narrow as the chair (ladder level 54) the planner
+    tries, and its prediction, blind to steering delay and odometry error, scrapes a jamb in
+    40 % of the runs. Growing the footprint instead (``footprint_scale`` 1.06) makes it stop
+    there, and also in front of CorridorToDoor's door — the trade-off the thesis names (§5.5)."""
     obstacle_radius: float = 0.08
     """Laser returns mark the cells within this radius [m] in the local layer: neighbouring
     returns from one obstacle merge into a wall the checked points cannot slip through."""
