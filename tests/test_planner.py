@@ -229,3 +229,34 @@ def test_params_are_validated():
         PlannerParams(feedback=(1.0, -1.0, 0.5))
     assert PlannerParams().n_base_trajectories == 9**4
     assert math.isfinite(THESIS_SIZED.j1)
+
+
+def test_shipped_parameters_are_the_documented_defaults(tmp_path):
+    from trax_gym.resources import data_dir
+
+    shipped = PlannerParams.from_yaml(data_dir("baselines") / "base_trajectory.yaml")
+    assert shipped == PlannerParams()  # regenerate with PlannerParams().to_yaml(...) on change
+    text = (data_dir("baselines") / "base_trajectory.yaml").read_text()
+    assert "# Checked points along each long side" in text  # each value carries its reason
+    PlannerParams(horizon=28, pieces=2).to_yaml(tmp_path / "p.yaml")
+    assert PlannerParams.from_yaml(tmp_path / "p.yaml") == PlannerParams(horizon=28, pieces=2)
+
+
+def test_replanning_by_distance(ideal):
+    grid, path = corridor_prior(ideal)
+    params = PlannerParams(replan_steps=100, replan_distance=0.3)  # 100 of 112 periods
+    planner = BaseTrajectoryPlanner(Prior(grid, path, ideal), params)
+    env_chair = SimChair(grid, ideal, start_pose=(2.0, 1.5, 0.0))
+    frame = env_chair.reset(seed=0)
+    plans = 0
+    for _ in range(60):  # 6 s at 0.30 m/s = 1.8 m
+        obs = {
+            "pose": frame.odom_pose.astype(np.float32),
+            "velocity": np.array([frame.odom_velocity[0], frame.curvature], np.float32),
+            "laser": frame.laser_ranges.astype(np.float32),
+        }
+        before = planner.plan
+        action = planner.act(obs)
+        plans += planner.plan is not before
+        frame = env_chair.step(float(action[0]), float(action[1]))
+    assert 6 <= plans <= 8  # the first plan, then one per 0.3 m

@@ -35,9 +35,11 @@ def make_agent(name: str, prior: Prior) -> Agent:
 def _register_defaults() -> None:
     if "base-trajectory" not in AGENTS:
         from trax_gym.agents.trackers import register_trackers
-        from trax_gym.planner import BaseTrajectoryPlanner
+        from trax_gym.planner import BaseTrajectoryPlanner, PlannerParams
+        from trax_gym.resources import data_dir
 
-        register_agent("base-trajectory", BaseTrajectoryPlanner)
+        params = PlannerParams.from_yaml(data_dir("baselines") / "base_trajectory.yaml")
+        register_agent("base-trajectory", lambda prior: BaseTrajectoryPlanner(prior, params))
         register_trackers()
 
 

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import ast
+import inspect
+import itertools
 import math
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import yaml
 
 from trax_gym.config import check, check_finite, from_mapping, load_yaml, to_mapping
 
@@ -31,13 +37,16 @@ class PlannerParams:
     """Control periods per prediction step (0.2 s): the steering cannot follow faster changes
     anyway (delay and slew, §5.3), and a coarser step buys a longer horizon."""
     pieces: int = 4
-    """Piecewise-constant u2 pieces per base trajectory (§5.3): 1.4 s each — longer than the
+    """Piecewise-constant u2 pieces per base trajectory (§5.3): 2.8 s each — far longer than the
     steering delay and slew, so that each piece is actually driven."""
     levels: tuple[float, ...] = (-0.55, -0.35, -0.18, -0.07, 0.0, 0.07, 0.18, 0.35, 0.6)
     """Steering angles φ [rad] of the pieces (u2 through the inverse steering model): full
     lock both ways, gentle and moderate turns, and straight; 9⁴ = 6561 base trajectories."""
     replan_steps: int = 4
     """Replan every 4 control periods, 0.4 s (≈ 0.12 m): well inside the horizon (§5.7)."""
+    replan_distance: float = 0.0
+    """Also replan once the chair has driven this far since the last plan [m]; 0 = by time
+    only. (At the constant u1 of the thesis the two are the same up to the speed spread.)"""
     footprint_scale: float = 1.0
     """Scale of the checked footprint points about the footprint's centre (§5.5)."""
     side_points: int = 8
@@ -114,7 +123,7 @@ class PlannerParams:
         )
         check(self.horizon % self.pieces == 0, "pieces", self.pieces, "must divide horizon")
         check(
-            self.replan_steps < self.horizon,
+            self.replan_steps < self.horizon * self.predict_periods,
             "replan_steps",
             self.replan_steps,
             "must be well inside the horizon",
@@ -125,6 +134,7 @@ class PlannerParams:
         check_finite("footprint_scale", self.footprint_scale, positive=True)
         check_finite("obstacle_radius", self.obstacle_radius, nonneg=True)
         check_finite("map_margin", self.map_margin, nonneg=True)
+        check_finite("replan_distance", self.replan_distance, nonneg=True)
         check_finite("wall_tolerance", self.wall_tolerance, nonneg=True)
         check_finite("neighbour_tolerance", self.neighbour_tolerance, positive=True)
         check(
@@ -158,7 +168,23 @@ class PlannerParams:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> PlannerParams:
+        """Load a parameter file (unknown keys rejected)."""
         return from_mapping(cls, load_yaml(path), source=path)
+
+    def to_yaml(self, path: str | Path, *, header: str = "") -> None:
+        """Write the parameters with each field's reason (its docstring) as a comment."""
+        reasons = field_reasons()
+        lines = [f"# {line}" for line in header.splitlines()]
+        for key, value in self.to_mapping().items():
+            for line in textwrap.wrap(reasons.get(key, ""), 96):
+                lines.append(f"# {line}")
+            lines.append(
+                yaml.safe_dump({key: value}, default_flow_style=True, width=200)
+                .strip()
+                .removeprefix("{")
+                .removesuffix("}")
+            )
+        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
     def to_mapping(self) -> dict:
         return to_mapping(self)
@@ -176,3 +202,19 @@ THESIS_SIZED = PlannerParams(
 )
 """The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
 trajectories) and the 7-point check against the plain map."""
+
+
+def field_reasons() -> dict[str, str]:
+    """Each PlannerParams field's docstring, read from the source: the reason for its value."""
+    tree = ast.parse(inspect.getsource(PlannerParams))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    out = {}
+    for node, nxt in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(nxt.value, ast.Constant)
+        ):
+            out[node.target.id] = " ".join(str(nxt.value.value).split())
+    return out

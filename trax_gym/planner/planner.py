@@ -1,6 +1,6 @@
 """The thesis's base-trajectory planner (§5, Algorithm 1) as an agent.
 
-Each replanning cycle (every ``replan_steps`` control periods):
+Each replanning cycle (every ``replan_steps`` control periods or ``replan_distance`` metres):
 
 1. the current segment is updated by the switching rules (§5.2) on the odometry pose;
 2. the candidates are the tree of base trajectories (piecewise-constant u2, u1 constant, §5.3),
@@ -127,6 +127,7 @@ class BaseTrajectoryPlanner(Agent):
         self.segment = 0
         self.plan: Plan | None = None
         self._step_in_plan = 0
+        self._plan_pose = np.zeros(3)
         self._stretch: list[float] = []
         self._memory: list[tuple[np.ndarray, np.ndarray]] = []
         self.layer: np.ndarray | None = None
@@ -143,7 +144,8 @@ class BaseTrajectoryPlanner(Agent):
         if self.status is not Status.DRIVING:
             return STOP.copy()
         self._stretch.append(float(observation["velocity"][0]))
-        if self.plan is None or self._step_in_plan >= self.params.replan_steps:
+        if self.plan is None or self._time_to_replan(pose):
+            self._plan_pose = pose.copy()
             self.plan = self.replan(
                 pose,
                 np.asarray(observation["laser"], dtype=float),
@@ -153,9 +155,18 @@ class BaseTrajectoryPlanner(Agent):
             if self.plan is None:
                 self.status = Status.STOPPED  # no clear path: stop and call for help
                 return STOP.copy()
-        u2 = float(self.plan.u2[self._step_in_plan // self.params.predict_periods])
+        index = min(self._step_in_plan // self.params.predict_periods, len(self.plan.u2) - 1)
         self._step_in_plan += 1
-        return np.array([self.params.u1, u2], dtype=np.float32)
+        return np.array([self.params.u1, float(self.plan.u2[index])], dtype=np.float32)
+
+    def _time_to_replan(self, pose: np.ndarray) -> bool:
+        """Replan after ``replan_steps`` control periods, or once the chair has driven
+        ``replan_distance`` metres since the last plan, whichever comes first (§5.7)."""
+        p = self.params
+        if self._step_in_plan >= p.replan_steps:
+            return True
+        moved = math.hypot(pose[0] - self._plan_pose[0], pose[1] - self._plan_pose[1])
+        return p.replan_distance > 0 and moved >= p.replan_distance
 
     # -- one replanning cycle --------------------------------------------------------------------
 
@@ -271,9 +282,8 @@ class BaseTrajectoryPlanner(Agent):
         phi_fb = self.feedback_phi(pose, curvature, speed)
         extras = [("feedback", self._steering.u2_for_angle(phi_fb, p.u1))]
         if self.plan is not None:
-            rest = np.concatenate(
-                (self.plan.u2[p.replan_steps :], np.full(p.replan_steps, self.plan.u2[-1]))
-            )
+            done = self._step_in_plan // p.predict_periods  # prediction steps executed
+            rest = np.concatenate((self.plan.u2[done:], np.full(done, self.plan.u2[-1])))
             extras.append(("rest", rest))
         u2_extra = np.array([u2 for _, u2 in extras])
         tan_extra = np.tan(self._steering.angle(u2_extra, p.u1))

@@ -1,0 +1,85 @@
+# Base-trajectory planner (thesis §5): the tuned parameters, each with its reason.
+# Loaded by the benchmark agent "base-trajectory"; trax_gym/planner/params.py defines them.
+# Speed signal, constant during the drive (§5.1) [-]: V ≈ 0.30 m/s, the thesis's pleasant indoor
+# speed at which the steering model was identified (§4.3).
+u1: 0.15
+# Prediction horizon N [prediction steps]: 11.2 s ≈ 3.4 m at 0.30 m/s — two quarter circles at the
+# minimum turning radius, so that a chair in the corridor is swerved around from far enough away,
+# and a corner is seen whole.
+horizon: 56
+# A collision predicted within this many steps (5.6 s ≈ 1.7 m) rules a candidate out (C = −∞,
+# 5.11); one predicted later only ends its rollout and costs ``tail_penalty``: the far part of a
+# long horizon warns early without forbidding everything in a cluttered corridor. 0 means the
+# whole horizon, as in the thesis.
+hard_horizon: 28
+# Cost of a collision after the hard horizon, times the unplayed fraction of the horizon.
+tail_penalty: 3.0
+# Control periods per prediction step (0.2 s): the steering cannot follow faster changes anyway
+# (delay and slew, §5.3), and a coarser step buys a longer horizon.
+predict_periods: 2
+# Piecewise-constant u2 pieces per base trajectory (§5.3): 2.8 s each — far longer than the
+# steering delay and slew, so that each piece is actually driven.
+pieces: 4
+# Steering angles φ [rad] of the pieces (u2 through the inverse steering model): full lock both
+# ways, gentle and moderate turns, and straight; 9⁴ = 6561 base trajectories.
+levels: [-0.55, -0.35, -0.18, -0.07, 0.0, 0.07, 0.18, 0.35, 0.6]
+# Replan every 4 control periods, 0.4 s (≈ 0.12 m): well inside the horizon (§5.7).
+replan_steps: 4
+# Also replan once the chair has driven this far since the last plan [m]; 0 = by time only. (At
+# the constant u1 of the thesis the two are the same up to the speed spread.)
+replan_distance: 0.0
+# Scale of the checked footprint points about the footprint's centre (§5.5).
+footprint_scale: 1.0
+# Checked points along each long side between the corners: 1 is the thesis's 7-point check (§5.5),
+# which lets a door jamb slip between the corner and the middle of the side while the chair turns
+# in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall of the maps plus
+# a cell.
+side_points: 8
+# The map's walls are grown by this [m] for the check (the thesis: 0). The grid quantises it to
+# whole cells: any margin up to 0.05 m grows the walls by one cell, which made 1.0 m doors
+# impossible to enter from a corridor (0 of 8 CorridorToDoor runs, against 20 of 20 without). The
+# price: in a passage as narrow as the chair (ladder level 54) the planner tries, and its
+# prediction, blind to steering delay and odometry error, scrapes a jamb in 40 % of the runs.
+# Growing the footprint instead (``footprint_scale`` 1.06) makes it stop there, and also in front
+# of CorridorToDoor's door — the trade-off the thesis names (§5.5).
+map_margin: 0.0
+# Laser returns mark the cells within this radius [m] in the local layer: neighbouring returns
+# from one obstacle merge into a wall the checked points cannot slip through.
+obstacle_radius: 0.08
+# Obstacle returns of this many previous replanning scans stay in the layer (in the odometry
+# frame, then dropped): 0 is the thesis's layer from the current scan only; more remembers a chair
+# the chair is passing, which the forward-looking laser no longer sees.
+scan_memory: 8
+# Returns closer than this [m] to a mapped wall are that wall, already in the map, and are not
+# added to the layer (odometry drift of a few centimetres included).
+wall_tolerance: 0.15
+# A laser return enters the layer only if a neighbouring beam's range is within this [m]: lone
+# returns are reflections (phantom obstacles, §1.4), not chairs.
+neighbour_tolerance: 0.15
+# Weight of the heading term f(γ) (5.8).
+j1: 1.0
+# Weight of the inverse summed distance to the path (5.8).
+j2: 5.0
+# Weight of the predicted segment switch S (5.8): progress along the path.
+j3: 1.0
+# |γ| below which f = 1 (5.9) [rad].
+alpha: 0.2
+# |γ| below which f = 0.5 (5.9) [rad].
+beta: 0.6
+# Guard of J2 / Σ|Δl| against zero [m summed over the horizon]: a mean |Δl| of 0.1 m over 56
+# steps. A floor near 0 lets J2 / Σ|Δl| dwarf every other term for candidates on the line, so the
+# chair would keep to the line until an obstacle is too close to swerve around.
+dl_floor: 5.6
+# Gains (a [1/m], b [1/m²], c [1/m³]) of the feedback rule (5.2); a, b, c > 0 and ab − c = 1.9 >
+# 0, so the rule is uniformly asymptotically stable (Kanayama & Hartman).
+feedback: [1.6, 1.5, 0.5]
+# Controls of the feedback trajectory change every 3 prediction steps (0.6 s, the path length s of
+# §5.4).
+feedback_steps: 3
+# The planner stops when its estimate is within this fraction of the goal circle's radius, so that
+# a few centimetres of odometry error do not leave it just outside.
+finish_fraction: 0.5
+# Below this mean measured speed [m/s] the planner predicts with the intended speed.
+min_measured_speed: 0.05
+# Free-form notes kept with the parameters (e.g. where they were tuned).
+extra: {}
