@@ -44,6 +44,7 @@ THESIS = [
 ]
 DEFAULT_LADDER = ["Ladder00", "Ladder15", "Ladder30", "Ladder45", "Ladder55"]
 AGENT_COLOURS = [(40, 120, 40), (30, 90, 200), (200, 120, 0), (150, 40, 160), (0, 150, 150)]
+COLOUR_NAMES = ["green", "blue", "orange", "purple", "teal"]
 
 
 def suite(name: str) -> list[str]:
@@ -223,6 +224,7 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             max_cross_track=med("max_cross_track"),
             min_clearance=min((r["min_clearance"] for r in ok), default=math.nan),
             compute_ms=med("compute_ms_median"),
+            compute_ms_p95=med("compute_ms_p95"),
         )
         rows.append(row)
     return rows
@@ -241,7 +243,8 @@ _COLUMNS = [
     ("RMS Δl [m]", "rms_cross_track", "{:.2f}"),
     ("max Δl [m]", "max_cross_track", "{:.2f}"),
     ("min clearance [m]", "min_clearance", "{:.3f}"),
-    ("compute [ms/step]", "compute_ms", "{:.2f}"),
+    ("compute median [ms/step]", "compute_ms", "{:.2f}"),
+    ("compute p95 [ms/step]", "compute_ms_p95", "{:.2f}"),
 ]
 
 
@@ -288,7 +291,9 @@ def draw(records, scenarios, agents, out: Path) -> None:
                 markers.append((float(pts[-1, 0]), float(pts[-1, 1]), "collision"))
             elif r["outcome"] == "stopped":
                 markers.append((float(pts[-1, 0]), float(pts[-1, 1]), "stop"))
-        legend = ", ".join(f"{a}" for a in agents)
+        legend = ", ".join(
+            f"{a} {COLOUR_NAMES[i % len(COLOUR_NAMES)]}" for i, a in enumerate(agents)
+        )
         view = SceneView(
             grid=sc.grid,
             path=sc.path,
