@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from trax_gym.benchmark.metrics import iqm
 from trax_gym.benchmark.runner import read_records, run, summarise
 
 pytestmark = pytest.mark.slow
@@ -29,7 +30,7 @@ def test_records_have_a_header_and_a_schema(full_run):
     out, records = full_run
     lines = (out / "episodes.jsonl").read_text().splitlines()
     header = json.loads(lines[0])
-    assert header["schema"] == 1 and header["command"] == "test"
+    assert header["schema"] == 2 and header["command"] == "test"
     assert "base-trajectory" in header["agents"] and header["profile"] == "trax"
     assert len(lines) == 1 + len(SCENARIOS) * 2
     for r in records:
@@ -48,10 +49,29 @@ def test_summary_is_recomputed_from_the_records(full_run):
         assert row["success"] == pytest.approx(np.mean([r["outcome"] == "success" for r in recs]))
         wins = [r["time"] for r in recs if r["outcome"] == "success"]
         if wins:
-            assert row["time_to_goal"] == pytest.approx(np.median(wins))
+            assert row["time_to_goal"] == pytest.approx(iqm(wins))
+        assert row["barn_score"] == pytest.approx(iqm([r["barn_score"] for r in recs]))
+        for r in recs:
+            ot = r["optimal_time"]
+            expected = ot / min(max(r["time"], 2 * ot), 8 * ot) if r["outcome"] == "success" else 0
+            assert r["barn_score"] == pytest.approx(expected)
     text = (out / "summary.md").read_text()
     assert "| base-trajectory | StraightCorridor | 2 |" in text
     assert (out / "summary.csv").read_text().startswith("agent,scenario,episodes,success")
+
+
+def test_ladder_plot(full_run, tmp_path):
+    from trax_gym.benchmark.runner import plot_ladder
+
+    pytest.importorskip("matplotlib")
+    rows = [
+        {"agent": "a", "scenario": f"Ladder{k:02d}", "success": s}
+        for k, s in ((0, 1.0), (20, 0.5), (40, 0.0))
+    ]
+    path = plot_ladder(rows, tmp_path)
+    with Image.open(path) as img:
+        assert len(np.unique(np.asarray(img.convert("RGB")).reshape(-1, 3), axis=0)) > 5
+    assert plot_ladder(rows[:1], tmp_path / "none") is None  # one level: nothing to plot
 
 
 def test_pictures_exist_and_are_not_blank(full_run):
@@ -70,4 +90,49 @@ def test_an_interrupted_run_resumes_to_the_same_records(full_run, tmp_path):
     with pytest.raises(FileExistsError, match="--resume"):
         run(SCENARIOS, ["base-trajectory"], 2, tmp_path, workers=1)
     resumed = run(SCENARIOS, ["base-trajectory"], 2, tmp_path, workers=1, resume=True)
+    assert strip(resumed) == strip(records)
+
+
+def test_a_killed_benchmark_resumes_to_the_same_records(full_run, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    _, records = full_run
+    out = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "trax_gym.cli",
+        "benchmark",
+        "--agents",
+        "base-trajectory",
+        "--seeds",
+        "2",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
+    for s in SCENARIOS:
+        cmd += ["--scenario", s]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    path = out / "episodes.jsonl"
+    deadline = time.monotonic() + 180
+    try:
+        while time.monotonic() < deadline:
+            if path.exists() and len(path.read_text().splitlines()) >= 3:  # header + 2 episodes
+                break
+            assert proc.poll() is None, "the benchmark ended before it could be killed"
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)  # the run and its workers, mid-episode
+    finally:
+        proc.wait(timeout=30)
+    kept = read_records(path)
+    assert 2 <= len(kept) < len(records)
+    resumed = run(SCENARIOS, ["base-trajectory"], 2, out, workers=2, resume=True)
     assert strip(resumed) == strip(records)

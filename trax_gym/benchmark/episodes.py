@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from trax_gym.agents import Agent, Prior, Status
+from trax_gym.benchmark import metrics
 
 AGENTS: dict[str, Callable[[Prior], Agent]] = {}
 
@@ -73,6 +74,12 @@ class EpisodeRecord:
     compute_ms_median: float
     """Agent compute time per step, median [ms]."""
     compute_ms_p95: float
+    u2_smoothness: float
+    """RMS rate of u2 [1/s] (metrics.u2_smoothness)."""
+    optimal_time: float
+    """OT: the global path's length at the reference speed [s] (metrics.optimal_time)."""
+    barn_score: float
+    """success · OT / clip(AT, 2 OT, 8 OT) (metrics.barn_score)."""
     trace: list
     """True positions [[x, y], ...] every step."""
 
@@ -94,7 +101,7 @@ def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
     agent = make_agent(agent_name, Prior.from_scenario(scenario_data))
     agent.reset()
     trace = [info["true_pose"][:2].tolist()]
-    cross, clearance, compute = [], [info["clearance"]], []
+    cross, clearance, compute, u2s = [], [info["clearance"]], [], []
     steps, outcome = 0, "timeout"
     while True:
         start = time.perf_counter()
@@ -104,6 +111,7 @@ def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
             outcome = "stopped"
             break
         obs, _, terminated, truncated, info = env.step(action)
+        u2s.append(float(action[1]))
         steps += 1
         trace.append(info["true_pose"][:2].tolist())
         cross.append(abs(info["cross_track"]))
@@ -122,7 +130,7 @@ def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
     env.close()
     pts = np.array(trace)
     ms = np.array(compute) * 1e3
-    cross_arr = np.array(cross) if cross else np.zeros(1)
+    ot = metrics.optimal_time(scenario_data.path.length)
     return EpisodeRecord(
         scenario=scenario,
         agent=agent_name,
@@ -131,11 +139,14 @@ def run_episode(scenario: str, agent_name: str, index: int) -> EpisodeRecord:
         outcome=outcome,
         time=float(info["time"]),
         steps=steps,
-        path_length=float(np.hypot(*np.diff(pts, axis=0).T).sum()) if len(pts) > 1 else 0.0,
-        max_cross_track=float(cross_arr.max()),
-        rms_cross_track=float(np.sqrt(np.mean(cross_arr**2))),
+        path_length=metrics.path_length(pts),
+        max_cross_track=metrics.max_abs(cross),
+        rms_cross_track=metrics.rms(cross),
         min_clearance=float(min(clearance)),
         compute_ms_median=float(np.median(ms)),
         compute_ms_p95=float(np.percentile(ms, 95)),
+        u2_smoothness=metrics.u2_smoothness(u2s, 1.0 / scenario_data.profile.rates.control_hz),
+        optimal_time=ot,
+        barn_score=metrics.barn_score(outcome == "success", float(info["time"]), ot),
         trace=pts.round(4).tolist(),
     )

@@ -7,9 +7,12 @@ A run writes into its output folder:
   finishes: an interrupted run keeps everything finished, and ``--resume`` runs only what is
   missing. Seeds derive from (scenario, agent, episode index), so results do not depend on the
   number of workers or the order;
-- ``summary.md`` and ``summary.csv`` — per agent and scenario: episodes, success, collision,
-  stopped (called for help), timeout and error rates, median time to goal, path length,
-  cross-track error, least clearance and compute time;
+- ``summary.md`` and ``summary.csv`` — per agent and scenario: episodes; success (with a 95%
+  bootstrap CI), collision, stopped (called for help), timeout and error rates; the BARN score
+  success · OT / clip(AT, 2 OT, 8 OT) with OT = path length / 0.30 m/s; and, as interquartile
+  means over the seeds, time to goal, path length, RMS and largest cross-track error to the
+  global path, RMS rate of u2; the least clearance; compute time per step (median and 95th
+  percentile). Every metric is a function in :mod:`trax_gym.benchmark.metrics`;
 - ``<scenario>.png`` — the map with every episode's true trace per agent, collisions (red x) and
   stops (magenta) marked.
 """
@@ -31,7 +34,9 @@ from typing import Any
 
 import numpy as np
 
-SCHEMA = 1
+from trax_gym.benchmark import metrics
+
+SCHEMA = 2
 THESIS = [
     "StraightCorridor",
     "LTurn",
@@ -122,6 +127,9 @@ def _header(agents: list[str], command: str) -> dict[str, Any]:
             "min_clearance",
             "compute_ms_median",
             "compute_ms_p95",
+            "u2_smoothness",
+            "optimal_time",
+            "barn_score",
             "trace",
             "wall_s",
         ],
@@ -195,6 +203,7 @@ def run(
     (out / "summary.md").write_text(markdown(rows) + "\n", encoding="utf-8")
     (out / "summary.csv").write_text(csv(rows), encoding="utf-8")
     draw(records, scenarios, agents, out)
+    plot_ladder(rows, out)
     return records
 
 
@@ -211,20 +220,26 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         ok = [r for r in recs if r["outcome"] != "error"]
         wins = [r for r in ok if r["outcome"] == "success"]
 
-        def med(field: str, rs: list[dict[str, Any]] = ok) -> float:
-            return statistics.median(r[field] for r in rs) if rs else math.nan
+        def agg(field: str, rs: list[dict[str, Any]] = ok) -> float:
+            return metrics.iqm([r[field] for r in rs]) if rs else math.nan
 
-        row = {"agent": agent, "scenario": scenario, "episodes": len(recs)}
+        row: dict[str, Any] = {"agent": agent, "scenario": scenario, "episodes": len(recs)}
         for o in OUTCOMES:
             row[o] = sum(r["outcome"] == o for r in recs) / len(recs)
+        success = [float(r["outcome"] == "success") for r in recs]
+        row["success_lo"], row["success_hi"] = metrics.bootstrap_ci(success, np.mean)
+        barn = [r.get("barn_score", 0.0) for r in ok]
+        row["barn_score"] = metrics.iqm(barn) if barn else math.nan
+        row["barn_lo"], row["barn_hi"] = metrics.bootstrap_ci(barn)
         row.update(
-            time_to_goal=med("time", wins),
-            path_length=med("path_length", wins),
-            rms_cross_track=med("rms_cross_track"),
-            max_cross_track=med("max_cross_track"),
+            time_to_goal=agg("time", wins),
+            path_length=agg("path_length", wins),
+            rms_cross_track=agg("rms_cross_track"),
+            max_cross_track=agg("max_cross_track"),
             min_clearance=min((r["min_clearance"] for r in ok), default=math.nan),
-            compute_ms=med("compute_ms_median"),
-            compute_ms_p95=med("compute_ms_p95"),
+            u2_smoothness=agg("u2_smoothness"),
+            compute_ms=statistics.median(r["compute_ms_median"] for r in ok) if ok else math.nan,
+            compute_ms_p95=statistics.median(r["compute_ms_p95"] for r in ok) if ok else math.nan,
         )
         rows.append(row)
     return rows
@@ -235,6 +250,8 @@ _COLUMNS = [
     ("scenario", "scenario", "{}"),
     ("n", "episodes", "{}"),
     ("success", "success", "{:.0%}"),
+    ("success 95% CI", "success_ci", "{}"),
+    ("BARN score (IQM, 95% CI)", "barn", "{}"),
     ("collision", "collision", "{:.0%}"),
     ("stopped", "stopped", "{:.0%}"),
     ("timeout", "timeout", "{:.0%}"),
@@ -243,6 +260,7 @@ _COLUMNS = [
     ("RMS Δl [m]", "rms_cross_track", "{:.2f}"),
     ("max Δl [m]", "max_cross_track", "{:.2f}"),
     ("min clearance [m]", "min_clearance", "{:.3f}"),
+    ("u2 rate RMS [1/s]", "u2_smoothness", "{:.3f}"),
     ("compute median [ms/step]", "compute_ms", "{:.2f}"),
     ("compute p95 [ms/step]", "compute_ms_p95", "{:.2f}"),
 ]
@@ -254,6 +272,11 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     rule = "|" + "|".join("---" if i < 2 else "---:" for i in range(len(_COLUMNS))) + "|"
     lines = [head, rule]
     for row in rows:
+        row = {
+            **row,
+            "success_ci": f"[{row['success_lo']:.0%}, {row['success_hi']:.0%}]",
+            "barn": f"{row['barn_score']:.3f} [{row['barn_lo']:.3f}, {row['barn_hi']:.3f}]",
+        }
         cells = []
         for _, key, fmt in _COLUMNS:
             v = row[key]
@@ -333,3 +356,47 @@ def main(args) -> int:
         f"picture per scenario in {out}/"
     )
     return 0
+
+
+def plot_ladder(rows: list[dict[str, Any]], out: Path) -> Path | None:
+    """``ladder.png``: success rate against door width and corridor width, per agent, for the
+    ladder levels in the run (needs two or more levels, and matplotlib)."""
+    from trax_gym.scenarios.ladder import LADDER_LEVELS, ladder_specs
+
+    specs = ladder_specs(LADDER_LEVELS)
+    points: dict[str, list[tuple[float, float, float]]] = {}
+    for row in rows:
+        name = row["scenario"]
+        if name.startswith("Ladder") and name[6:].isdigit():
+            spec = specs[int(name[6:])]
+            points.setdefault(row["agent"], []).append(
+                (spec.door_width, spec.corridor_width, row["success"])
+            )
+    if sum(len(v) for v in points.values()) < 2 * max(len(points), 1):
+        return None
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("(ladder plot skipped: matplotlib is not installed)", file=sys.stderr)
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for i, (agent, pts) in enumerate(sorted(points.items())):
+        arr = np.array(sorted(pts))
+        colour = np.array(AGENT_COLOURS[i % len(AGENT_COLOURS)]) / 255
+        for ax, col, label in ((axes[0], 0, "door width [m]"), (axes[1], 1, "corridor width [m]")):
+            order = np.argsort(arr[:, col])
+            ax.plot(arr[order, col], arr[order, 2], "o-", color=colour, label=agent)
+            ax.set_xlabel(label)
+            ax.invert_xaxis()  # harder to the right
+            ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success rate")
+    axes[0].legend()
+    fig.suptitle("Difficulty ladder: success rate per agent (narrower to the right)")
+    fig.tight_layout()
+    path = out / "ladder.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

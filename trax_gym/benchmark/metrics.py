@@ -1,0 +1,89 @@
+"""The benchmark's metrics: one pure function each, with its formula.
+
+Per episode: :func:`path_length`, :func:`rms`, :func:`max_abs`, :func:`u2_smoothness`,
+:func:`optimal_time`, :func:`barn_score`. Over episodes: :func:`iqm` and
+:func:`bootstrap_ci`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+REFERENCE_SPEED = 0.30
+"""Reference speed of the optimal time OT [m/s]: the chair's steady speed at u1 = 0.15, the
+thesis's indoor speed (§4.3), at which every agent here drives."""
+
+
+def path_length(trace) -> float:
+    """Σ_k ‖p_{k+1} − p_k‖ [m] of a trace [n, 2]."""
+    p = np.asarray(trace, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(p, axis=0).T).sum()) if len(p) > 1 else 0.0
+
+
+def rms(values) -> float:
+    """√(mean(v²)); 0 for no values (e.g. the RMS cross-track error Δl [m])."""
+    v = np.asarray(values, dtype=float)
+    return float(np.sqrt(np.mean(v**2))) if v.size else 0.0
+
+
+def max_abs(values) -> float:
+    """max |v|; 0 for no values (e.g. the largest cross-track error [m])."""
+    v = np.asarray(values, dtype=float)
+    return float(np.abs(v).max()) if v.size else 0.0
+
+
+def u2_smoothness(u2, dt: float) -> float:
+    """RMS rate of the steering signal, √(mean((Δu2/dt)²)) [1/s]; 0 when it never changes.
+
+    Lower is smoother: the thesis changes u2 only every so often because the wheels lag (§5.3).
+    """
+    u = np.asarray(u2, dtype=float)
+    return rms(np.diff(u) / dt) if u.size > 1 else 0.0
+
+
+def optimal_time(length: float, speed: float = REFERENCE_SPEED) -> float:
+    """OT = path length / reference speed [s]."""
+    return length / speed
+
+
+def barn_score(success: bool, actual_time: float, opt_time: float) -> float:
+    """The BARN challenge's score: success · OT / clip(AT, 2·OT, 8·OT), in [0, 0.5].
+
+    AT is the time the agent took, OT the optimal time: finishing in 2·OT or less scores 0.5,
+    in 8·OT or more 0.125, failing 0.
+    """
+    if not success:
+        return 0.0
+    return opt_time / float(np.clip(actual_time, 2.0 * opt_time, 8.0 * opt_time))
+
+
+def iqm(values: Sequence[float] | np.ndarray) -> float:
+    """Interquartile mean: the mean of the values between the 25th and 75th percentile
+    (inclusive, by rank: the middle half after dropping the lowest and highest quarters)."""
+    v = np.sort(np.asarray(values, dtype=float))
+    if v.size == 0:
+        return float("nan")
+    cut = int(np.floor(0.25 * v.size))
+    middle = v[cut : v.size - cut] if v.size - 2 * cut > 0 else v
+    return float(middle.mean())
+
+
+def bootstrap_ci(
+    values: Sequence[float] | np.ndarray,
+    statistic: Callable[[np.ndarray], float] = iqm,
+    *,
+    n: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap confidence interval of ``statistic`` over ``values``: resample with
+    replacement ``n`` times, take the (1 − level)/2 and (1 + level)/2 quantiles. Seeded."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    stats = np.array([statistic(v[rng.integers(0, v.size, v.size)]) for _ in range(n)])
+    lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
