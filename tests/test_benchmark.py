@@ -136,3 +136,39 @@ def test_a_killed_benchmark_resumes_to_the_same_records(full_run, tmp_path):
     assert 2 <= len(kept) < len(records)
     resumed = run(SCENARIOS, ["base-trajectory"], 2, out, workers=2, resume=True)
     assert strip(resumed) == strip(records)
+
+
+def test_a_users_own_building_runs_through_the_benchmark(tmp_path):
+    """A map_server map and a checkpoint path file of one's own, referenced by a scenario."""
+    import shutil
+
+    import yaml
+
+    from trax_gym.maps import GlobalPath
+    from trax_gym.resources import data_dir
+
+    for suffix in ("yaml", "pgm"):
+        shutil.copy(data_dir("maps") / f"straight_corridor.{suffix}", tmp_path / f"floor.{suffix}")
+    meta = yaml.safe_load((tmp_path / "floor.yaml").read_text())
+    meta["image"] = "floor.pgm"
+    (tmp_path / "floor.yaml").write_text(yaml.safe_dump(meta))
+    GlobalPath.from_points([[0.8, 0.9], [6.0, 0.9]], radius=0.5).to_yaml(tmp_path / "route.yaml")
+    scenario = {
+        "name": "MyFloor",
+        "map": "floor.yaml",
+        "checkpoints": "route.yaml",
+        "start": [0.8, 0.9, 0.0],
+        "time_limit": 60.0,
+    }
+    (tmp_path / "my_floor.yaml").write_text(yaml.safe_dump(scenario))
+    file = str(tmp_path / "my_floor.yaml")
+    records = run([file], ["base-trajectory"], 1, tmp_path / "out", workers=1)
+    assert [r["outcome"] for r in records] == ["success"]
+    assert (tmp_path / "out" / "MyFloor.png").exists()  # named after the scenario
+
+
+def test_a_failing_episode_is_recorded_with_its_traceback():
+    from trax_gym.benchmark.runner import _job
+
+    rec = _job("StraightCorridor", "no-such-agent", 0)
+    assert rec["outcome"] == "error" and "unknown agent 'no-such-agent'" in rec["error"]

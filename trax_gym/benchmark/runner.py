@@ -322,9 +322,9 @@ def draw(records, scenarios, agents, out: Path) -> None:
             path=sc.path,
             traces=tuple(traces),
             markers=tuple(markers),
-            title=f"{name}: {len(recs)} episodes ({legend})",
+            title=f"{sc.name}: {len(recs)} episodes ({legend})",
         )
-        Image.fromarray(Renderer(sc.grid).draw(view)).save(out / f"{name}.png")
+        Image.fromarray(Renderer(sc.grid).draw(view)).save(out / f"{sc.name}.png")
 
 
 def main(args) -> int:

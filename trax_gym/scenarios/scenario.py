@@ -5,7 +5,7 @@ A scenario file (``envs/*.yaml`` or any user file)::
     name: StraightCorridor                    # the env id becomes trax_gym/StraightCorridor-v0
     description: A straight 12 m corridor.
     map: ../maps/straight_corridor.yaml       # map_server YAML, relative to this file
-    checkpoints: [[0.6, 0.9, 0.4], [12.0, 0.9, 0.4]]   # x, y, radius [m]
+    checkpoints: [[0.6, 0.9, 0.4], [12.0, 0.9, 0.4]]   # x, y, radius [m], or a path file
     start: [0.6, 0.9, 0.0]                    # x, y, θ of the rear-axle middle [m, m, rad]
     obstacles:                                # optional, fixed: seen only by the laser
       - {kind: box, x: 5.0, y: 0.5, yaw: 0.3, length: 0.6, width: 0.6}
@@ -260,7 +260,14 @@ def _from_mapping(data: dict[str, Any], base: Path, src: str) -> Scenario:
     if not map_path.is_file():
         raise ConfigError("map file not found", field="map", value=str(map_path))
     grid = load_map(map_path)
-    path = GlobalPath.from_mapping({"checkpoints": data["checkpoints"]})
+    checkpoints = data["checkpoints"]
+    if isinstance(checkpoints, str):  # a path file of its own, relative to the scenario
+        path_file = base / checkpoints
+        if not path_file.is_file():
+            raise ConfigError("path file not found", field="checkpoints", value=str(path_file))
+        path = GlobalPath.from_yaml(path_file)
+    else:
+        path = GlobalPath.from_mapping({"checkpoints": checkpoints})
     start = data["start"]
     if (
         not isinstance(start, list)
