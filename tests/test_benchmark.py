@@ -12,6 +12,7 @@ from trax_gym.benchmark.runner import read_records, run, summarise
 pytestmark = pytest.mark.slow
 
 SCENARIOS = ["StraightCorridor", "Ladder00"]
+AGENTS = ["base-trajectory", "stanley"]
 TIMING = ("wall_s", "compute_ms_median", "compute_ms_p95")
 
 
@@ -22,7 +23,7 @@ def strip(records):
 @pytest.fixture(scope="module")
 def full_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    records = run(SCENARIOS, ["base-trajectory"], 2, out, workers=2, command="test")
+    records = run(SCENARIOS, AGENTS, 2, out, workers=2, command="test")
     return out, records
 
 
@@ -31,8 +32,8 @@ def test_records_have_a_header_and_a_schema(full_run):
     lines = (out / "episodes.jsonl").read_text().splitlines()
     header = json.loads(lines[0])
     assert header["schema"] == 2 and header["command"] == "test"
-    assert "base-trajectory" in header["agents"] and header["profile"] == "trax"
-    assert len(lines) == 1 + len(SCENARIOS) * 2
+    assert set(AGENTS) <= set(header["agents"]) and header["profile"] == "trax"
+    assert len(lines) == 1 + len(SCENARIOS) * len(AGENTS) * 2
     for r in records:
         assert set(header["fields"]) <= set(r)
         assert r["outcome"] in ("success", "collision", "stopped", "timeout", "finished-off-goal")
@@ -42,9 +43,9 @@ def test_summary_is_recomputed_from_the_records(full_run):
     out, records = full_run
     rows = summarise(read_records(out / "episodes.jsonl"))
     by = {(r["agent"], r["scenario"]): r for r in rows}
-    for scen in SCENARIOS:
-        recs = [r for r in records if r["scenario"] == scen]
-        row = by[("base-trajectory", scen)]
+    for scen, agent in ((s, a) for s in SCENARIOS for a in AGENTS):
+        recs = [r for r in records if r["scenario"] == scen and r["agent"] == agent]
+        row = by[(agent, scen)]
         assert row["episodes"] == 2
         assert row["success"] == pytest.approx(np.mean([r["outcome"] == "success" for r in recs]))
         wins = [r["time"] for r in recs if r["outcome"] == "success"]
@@ -88,8 +89,8 @@ def test_an_interrupted_run_resumes_to_the_same_records(full_run, tmp_path):
     # as if killed after two episodes, in the middle of writing a third
     (tmp_path / "episodes.jsonl").write_text("\n".join(lines[:3]) + '\n{"scenario": "Stra')
     with pytest.raises(FileExistsError, match="--resume"):
-        run(SCENARIOS, ["base-trajectory"], 2, tmp_path, workers=1)
-    resumed = run(SCENARIOS, ["base-trajectory"], 2, tmp_path, workers=1, resume=True)
+        run(SCENARIOS, AGENTS, 2, tmp_path, workers=1)
+    resumed = run(SCENARIOS, AGENTS, 2, tmp_path, workers=1, resume=True)
     assert strip(resumed) == strip(records)
 
 
@@ -108,7 +109,7 @@ def test_a_killed_benchmark_resumes_to_the_same_records(full_run, tmp_path):
         "trax_gym.cli",
         "benchmark",
         "--agents",
-        "base-trajectory",
+        ",".join(AGENTS),
         "--seeds",
         "2",
         "--workers",
@@ -134,7 +135,7 @@ def test_a_killed_benchmark_resumes_to_the_same_records(full_run, tmp_path):
         proc.wait(timeout=30)
     kept = read_records(path)
     assert 2 <= len(kept) < len(records)
-    resumed = run(SCENARIOS, ["base-trajectory"], 2, out, workers=2, resume=True)
+    resumed = run(SCENARIOS, AGENTS, 2, out, workers=2, resume=True)
     assert strip(resumed) == strip(records)
 
 
