@@ -1,5 +1,5 @@
 """Agents: the interface, the thesis's base-trajectory planner, classic trackers."""
 
-from trax_gym.agents.base import STOP, Agent, Prior, Status
+from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 
-__all__ = ["STOP", "Agent", "Prior", "Status"]
+__all__ = ["STOP", "Agent", "Prior", "Status", "laser_returns"]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import abc
 import enum
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -76,6 +77,29 @@ class Agent(abc.ABC):
     def parameters(self) -> dict[str, Any]:
         """The agent's parameters, for the benchmark's records."""
         return {}
+
+
+def laser_returns(profile: VehicleProfile, pose, ranges, tolerance: float) -> np.ndarray:
+    """World (odometry-frame) points [M, 2] [m] of the laser's returns seen from chassis ``pose``
+    (x, y, θ), through the profile's laser mount.
+
+    A real obstacle spans several 1° beams: a return whose neighbouring beams' ranges both differ
+    by ``tolerance`` [m] or more is a reflection (a phantom, thesis §1.4) and is dropped, as are
+    beams with no return (max range).
+    """
+    g, spec = profile.geometry, profile.laser
+    ranges = np.asarray(ranges, dtype=float)
+    hit = ranges < spec.max_range - 1e-6
+    near = np.abs(np.diff(ranges)) < tolerance
+    neighbour = np.zeros_like(hit)
+    neighbour[1:] |= near
+    neighbour[:-1] |= near
+    hit &= neighbour
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    ox, oy = pose[0] + c * g.laser_x - s * g.laser_y, pose[1] + s * g.laser_x + c * g.laser_y
+    a = pose[2] + g.laser_yaw + spec.angles[hit]
+    r = ranges[hit]
+    return np.column_stack((ox + r * np.cos(a), oy + r * np.sin(a)))
 
 
 STOP = np.zeros(2, dtype=np.float32)

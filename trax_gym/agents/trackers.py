@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from trax_gym.agents.base import STOP, Agent, Prior, Status
+from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 from trax_gym.maps import GlobalPath
 from trax_gym.models.kinematics import tricycle_step, wrap_angle
 from trax_gym.scenarios import footprint_points
@@ -168,7 +168,6 @@ class _Tracker(Agent):
         self._phi_left = prof.steering.phi_left_max
         self._max_drop = prof.turn_slowdown.max_drop
         self._speed_factor = prof.speed_spread.steady_speed_factor[1]
-        self._laser = (g.laser_x, g.laser_y, g.laser_yaw, prof.laser.angles, prof.laser.max_range)
         self.reset()
 
     def reset(self) -> None:
@@ -215,26 +214,6 @@ class _Tracker(Agent):
         target = self._pending.popleft()
         self._phi += min(max(target - self._phi, -self._slew), self._slew)
         return action
-
-    def laser_points(self, pose: np.ndarray, ranges: np.ndarray, tolerance: float) -> np.ndarray:
-        """World (odometry-frame) points [M, 2] [m] of the laser's returns at ``pose``.
-
-        A real obstacle spans several 1° beams: a return whose neighbours' ranges all differ by
-        more than ``tolerance`` [m] is a reflection (a phantom, thesis §1.4) and is dropped.
-        """
-        lx, ly, lyaw, angles, max_range = self._laser
-        ranges = np.asarray(ranges, dtype=float)
-        hit = ranges < max_range - 1e-6
-        near = np.abs(np.diff(ranges)) < tolerance
-        neighbour = np.zeros_like(hit)
-        neighbour[1:] |= near
-        neighbour[:-1] |= near
-        hit &= neighbour
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        ox, oy = pose[0] + c * lx - s * ly, pose[1] + s * lx + c * ly
-        a = pose[2] + lyaw + angles[hit]
-        r = ranges[hit]
-        return np.column_stack((ox + r * np.cos(a), oy + r * np.sin(a)))
 
     def rollout(self, pose: np.ndarray, phi: np.ndarray, speed: np.ndarray, steps: int):
         """Predicted poses [C, steps, 3] for held steering targets φ [C] [rad] at speeds [C]
@@ -368,7 +347,9 @@ class RegulatedPurePursuit(_Tracker):
         radius = 1.0 / abs(kappa) if kappa != 0.0 else math.inf
         if radius < p.regulation_radius:
             v = min(v, v_max * radius / p.regulation_radius)
-        points = self.laser_points(pose, observation["laser"], p.neighbour_tolerance)
+        points = laser_returns(
+            self.prior.profile, pose, observation["laser"], p.neighbour_tolerance
+        )
         if len(points):
             d_obstacle = float(box_distance(to_body(points, pose), self._box).min())
             if d_obstacle < p.proximity_distance:
@@ -461,7 +442,9 @@ class Stanley(_Tracker):
         p = self.params
         speed = float(observation["velocity"][0])
         phi = self.steering_angle(pose, speed)
-        points = self.laser_points(pose, observation["laser"], p.neighbour_tolerance)
+        points = laser_returns(
+            self.prior.profile, pose, observation["laser"], p.neighbour_tolerance
+        )
         if self.blocked(pose, points, p.u1, phi, speed):
             return None
         return p.u1, phi
@@ -608,7 +591,7 @@ class DynamicWindow(_Tracker):
         self._reach = self._v_top * p.look_time + math.hypot(*self._box[1:]) + p.clearance_cap
         grid = prior.grid
         self._field = np.ascontiguousarray(grid.clearance_field)
-        self._grid_args = (grid.resolution, grid.origin[0], grid.origin[1], grid._cos, grid._sin)
+        self._grid_args = grid.frame
         self._box_arr = np.array(self._box)
         self._sweep = np.empty((len(self._cand_phi), self._look, 2))
 
@@ -664,7 +647,7 @@ class DynamicWindow(_Tracker):
         p = self.params
         path = self.prior.path
         self._clock += self._dt
-        scan = self.laser_points(pose, observation["laser"], p.neighbour_tolerance)
+        scan = laser_returns(self.prior.profile, pose, observation["laser"], p.neighbour_tolerance)
         points = self.remember(scan)  # the walls are checked in the map
         if len(points):
             points = points[np.hypot(*(points - pose[:2]).T) < self._reach]

@@ -140,6 +140,12 @@ class GridMap:
         occ.setflags(write=False)
         return occ
 
+    @property
+    def frame(self) -> tuple[float, float, float, float, float]:
+        """(resolution, origin x, origin y, cos yaw, sin yaw): the map frame as the compiled
+        kernels (laser, planner, trackers) take it."""
+        return self.resolution, self.origin[0], self.origin[1], self._cos, self._sin
+
     def to_map_frame(self, points: np.ndarray) -> np.ndarray:
         """World points [..., 2] → map-frame metric coordinates [..., 2] (origin at cell (0,0))."""
         p = np.asarray(points, dtype=float)
@@ -200,18 +206,7 @@ class GridMap:
         """Least clearance [m] over world points [k, 2]: :meth:`clearance` then ``min``, compiled
         for the per-step footprint query."""
         pts = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-        return float(
-            _field_min(
-                self.clearance_field,
-                self.resolution,
-                self.origin[0],
-                self.origin[1],
-                self._cos,
-                self._sin,
-                pts,
-                0.0,
-            )
-        )
+        return float(_field_min(self.clearance_field, *self.frame, pts, 0.0))
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, GridMap):

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from trax_gym.agents.base import STOP, Agent, Prior, Status
+from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 from trax_gym.planner.params import PlannerParams
 from trax_gym.planner.rollout import evaluate_candidates, feedback_sequence, mark_obstacles
 
@@ -105,13 +105,10 @@ class BaseTrajectoryPlanner(Agent):
         self._tree_tan = np.ascontiguousarray(np.tan(phi_levels[index]))
         # Map and laser geometry for the local obstacle layer.
         grid = prior.grid
-        self._grid_args = (grid.resolution, grid.origin[0], grid.origin[1], grid._cos, grid._sin)
+        self._grid_args = grid.frame
         self._map_occ = np.ascontiguousarray(grid.occupied)
-        self._wall_distance = lambda xs, ys: grid.clearance(np.column_stack((xs, ys)))
         if p.map_margin > 0:  # walls grown by the margin, once
             self._map_occ = np.ascontiguousarray(grid.clearance_field < p.map_margin)
-        g = prof.geometry
-        self._laser = (g.laser_x, g.laser_y, g.laser_yaw, prof.laser.angles, prof.laser.max_range)
         path = prior.path
         self._path_args = (path.frames, path.circles, np.asarray(path.theta_ref))
         n = len(self._tree_u2)
@@ -129,7 +126,7 @@ class BaseTrajectoryPlanner(Agent):
         self._step_in_plan = 0
         self._plan_pose = np.zeros(3)
         self._stretch: list[float] = []
-        self._memory: list[tuple[np.ndarray, np.ndarray]] = []
+        self._memory: list[np.ndarray] = []
         self.layer: np.ndarray | None = None
 
     def parameters(self) -> dict[str, Any]:
@@ -181,31 +178,17 @@ class BaseTrajectoryPlanner(Agent):
 
     def obstacle_layer(self, pose: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """The map's occupancy plus the current laser returns (inflated), as a new grid."""
-        lx, ly, lyaw, angles, max_range = self._laser
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        ox, oy = pose[0] + c * lx - s * ly, pose[1] + s * lx + c * ly
-        hit = ranges < max_range - 1e-6
-        # A real obstacle spans several 1° beams; a lone return with no neighbour near its range
-        # is a reflection (phantom, §1.4) and is ignored.
-        tol = self.params.neighbour_tolerance
-        near_prev = np.zeros_like(hit)
-        near_next = np.zeros_like(hit)
-        near_prev[1:] = np.abs(np.diff(ranges)) < tol
-        near_next[:-1] = near_prev[1:]
-        hit &= near_prev | near_next
-        a = pose[2] + lyaw + angles[hit]
-        xs, ys = ox + ranges[hit] * np.cos(a), oy + ranges[hit] * np.sin(a)
+        p = self.params
+        points = laser_returns(self.prior.profile, pose, ranges, p.neighbour_tolerance)
         # Returns from the mapped walls are in the map already; marking them again (grown)
         # would only narrow every passage.
-        unmapped = self._wall_distance(xs, ys) >= self.params.wall_tolerance
-        xs, ys = xs[unmapped], ys[unmapped]
-        if self.params.scan_memory > 0:  # the returns of the last few scans, in odometry frame
-            self._memory.append((xs, ys))
-            del self._memory[: -self.params.scan_memory]
-            xs = np.concatenate([m[0] for m in self._memory])
-            ys = np.concatenate([m[1] for m in self._memory])
+        points = points[self.prior.grid.clearance(points) >= p.wall_tolerance]
+        if p.scan_memory > 0:  # the returns of the last few scans, in odometry frame
+            self._memory.append(points)
+            del self._memory[: -p.scan_memory]
+            points = np.concatenate(self._memory)
         occ = self._map_occ.copy()
-        mark_obstacles(occ, *self._grid_args, xs, ys, self.params.obstacle_radius)
+        mark_obstacles(occ, *self._grid_args, points[:, 0], points[:, 1], p.obstacle_radius)
         return occ
 
     def evaluate(self, pose, speed, tan_phi, occ, poses=None):

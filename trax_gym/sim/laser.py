@@ -249,11 +249,7 @@ class Laser:
         scan_kernel(
             self._occupied,
             self._safe,
-            g.resolution,
-            g.origin[0],
-            g.origin[1],
-            g._cos,
-            g._sin,
+            *g.frame,
             float(pose[0]),
             float(pose[1]),
             float(pose[2]),
