@@ -104,3 +104,7 @@ def odometry_step(pose, d_right, d_left, track: float) -> np.ndarray:
 def wrap_angle(theta):
     """Angle(s) [rad] wrapped to [−π, π); a float for a float, an array for an array."""
     return (theta + math.pi) % (2.0 * math.pi) - math.pi
+
+
+wrap_core = njit(cache=True)(wrap_angle)
+"""The same, compiled, for use inside other compiled kernels."""

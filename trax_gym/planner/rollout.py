@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from trax_gym.maps.path import segment_frame_core, switch_segment_core
-from trax_gym.models.kinematics import arc_core
+from trax_gym.models.kinematics import arc_core, wrap_core
 
 
 @njit(cache=True)
@@ -136,7 +136,7 @@ def evaluate_candidates(
             continue
         if hit:  # beyond the hard horizon: the rollout ends at the collision
             sum_dl *= horizon / max(played, 1)
-        gamma = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi  # (5.7)
+        gamma = wrap_core(th - theta_ref[seg])  # (5.7)
         f = 1.0 if abs(gamma) < alpha else (0.5 if abs(gamma) < beta else 0.0)  # (5.9)
         score[c] = j1 * f + j2 / max(sum_dl, dl_floor) + j3 * (1.0 if moved_on else 0.0)  # (5.8)
         if hit:
@@ -200,7 +200,7 @@ def feedback_sequence(
         if k % interval_steps == 0:
             seg = switch_segment_core(frames, circles, seg, x, y)
             _, dl = segment_frame_core(frames, seg, x, y)
-            err = (th - theta_ref[seg] + math.pi) % (2.0 * math.pi) - math.pi
+            err = wrap_core(th - theta_ref[seg])
             ds = s * interval_steps
             kappa = kappa + ds * (-a * kappa - b * err - c * dl)  # (5.3)–(5.4)
             phi = min(max(math.atan(wheelbase * kappa), phi_min), phi_max)  # (5.6)

@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit
 
 from trax_gym.maps.grid_map import GridMap
+from trax_gym.models.kinematics import wrap_core
 from trax_gym.vehicle.profile import LaserSpec
 
 _JUMP_MIN = 0.5  # [cells] of guaranteed clearance before jumping instead of stepping
@@ -110,11 +111,6 @@ def _beam_window(rel_lo, rel_hi, a0, da, n):
 
 
 @njit(cache=True)
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@njit(cache=True)
 def scan_kernel(
     occupied,
     safe,
@@ -163,7 +159,7 @@ def scan_kernel(
         d = math.hypot(cx - ox, cy - oy)
         if d - r >= max_range:
             continue
-        centre = _wrap(math.atan2(cy - oy, cx - ox) - heading)
+        centre = wrap_core(math.atan2(cy - oy, cx - ox) - heading)
         half = math.asin(r / d) if d > r else math.pi
         i_lo, i_hi = (0, n - 1) if d <= r else _beam_window(centre - half, centre + half, a0, da, n)
         for i in range(i_lo, i_hi + 1):
@@ -171,8 +167,8 @@ def scan_kernel(
             out[i] = min(out[i], _ray_circle(ox, oy, math.cos(a), math.sin(a), cx, cy, r))
     for k in range(segments.shape[0]):
         s = segments[k]
-        r1 = _wrap(math.atan2(s[1] - oy, s[0] - ox) - heading)
-        r2 = _wrap(math.atan2(s[3] - oy, s[2] - ox) - heading)
+        r1 = wrap_core(math.atan2(s[1] - oy, s[0] - ox) - heading)
+        r2 = wrap_core(math.atan2(s[3] - oy, s[2] - ox) - heading)
         lo, hi = min(r1, r2), max(r1, r2)
         if hi - lo > math.pi:  # the segment passes behind the laser: test every beam
             i_lo, i_hi = 0, n - 1
