@@ -180,16 +180,13 @@ class TraxEnv(gym.Env):
         else:
             frame = self.chair.reset(seed=chair_seed)
         self._frame = frame
-        self._segment = 0
-        self._true_segment = 0
-        pose = self._true_pose()
+        truth, pose = self._ground_truth(frame)
         self._true_segment = self.scenario.path.switch_segment(0, pose[:2])
         self._segment = self.scenario.path.switch_segment(0, frame.odom_pose[:2])
         self._progress = self.scenario.path.arc_length(self._true_segment, pose[:2])
         self._trace = [(float(pose[0]), float(pose[1]))]
         self._odom_trace = [(float(frame.odom_pose[0]), float(frame.odom_pose[1]))]
         obs = self._observation(frame)
-        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
         info = self._info(frame, pose, (), None, truth)
         if self.render_mode == "human":
             self.render()
@@ -204,8 +201,7 @@ class TraxEnv(gym.Env):
         frame = self.chair.step(u1, u2)  # non-finite actions raise ControlError, never applied
         self._frame = frame
         path = self.scenario.path
-        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
-        pose = truth.pose if truth is not None else np.asarray(frame.odom_pose)
+        truth, pose = self._ground_truth(frame)
         contacts = truth.contacts if truth is not None else ()
         self._true_segment = path.switch_segment(self._true_segment, pose[:2])
         self._segment = path.switch_segment(self._segment, frame.odom_pose[:2])
@@ -249,11 +245,14 @@ class TraxEnv(gym.Env):
 
     # -- observation, info, pictures -------------------------------------------------------------
 
+    def _ground_truth(self, frame: SensorFrame):
+        """(the simulator's truth or None, the true pose — a real chair's odometry otherwise)."""
+        truth = self.chair.truth() if isinstance(self.chair, SimChair) else None
+        return truth, (truth.pose if truth is not None else np.asarray(frame.odom_pose))
+
     def _true_pose(self) -> np.ndarray:
-        if isinstance(self.chair, SimChair):
-            return self.chair.truth().pose
         assert self._frame is not None
-        return np.asarray(self._frame.odom_pose)  # a real chair's best knowledge
+        return self._ground_truth(self._frame)[1]
 
     def path_features(self, pose: np.ndarray, segment: int) -> np.ndarray:
         """(Δl [m], θ − θ_ref [rad], distance to the segment's end [m], next heading [rad])."""
