@@ -48,8 +48,9 @@ THESIS = [
     "OfficeLoop",
 ]
 DEFAULT_LADDER = ["Ladder00", "Ladder15", "Ladder30", "Ladder45", "Ladder55"]
-AGENT_COLOURS = [(40, 120, 40), (30, 90, 200), (200, 120, 0), (150, 40, 160), (0, 150, 150)]
-COLOUR_NAMES = ["green", "blue", "orange", "purple", "teal"]
+# Agent colours stay clear of the renderer's path blue and its magenta / red markers.
+AGENT_COLOURS = [(40, 120, 40), (0, 160, 160), (200, 120, 0), (150, 40, 160), (120, 80, 40)]
+COLOUR_NAMES = ["green", "teal", "orange", "purple", "brown"]
 
 
 def suite(name: str) -> list[str]:
