@@ -138,12 +138,16 @@ def main(argv: list[str] | None = None) -> int:
         help="output folder (default: results/<date-time>)",
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    from trax_gym.rl.cli import add_train_parser
+
+    add_train_parser(sub)
     args = parser.parse_args(argv)
     from trax_gym.benchmark.runner import main as _benchmark
 
     commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
     try:
-        return commands[args.command](args)
+        handler = getattr(args, "handler", None) or commands[args.command]
+        return handler(args)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"trax-gym: error: {exc}", file=sys.stderr)
         return 2

@@ -28,6 +28,10 @@ def register_agent(name: str, factory: Callable[[Prior], Agent]) -> None:
 def make_agent(name: str, prior: Prior) -> Agent:
     """A fresh agent by name; unknown names list the known ones."""
     _register_defaults()
+    if name.startswith("policy:"):
+        from trax_gym.rl.agent import PolicyAgent
+
+        return PolicyAgent(prior, name.removeprefix("policy:"), name)
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; known agents: {sorted(AGENTS)}")
     return AGENTS[name](prior)
@@ -42,6 +46,9 @@ def _register_defaults() -> None:
         params = PlannerParams.from_yaml(data_dir("baselines") / "base_trajectory.yaml")
         register_agent("base-trajectory", lambda prior: BaseTrajectoryPlanner(prior, params))
         register_trackers()
+        from trax_gym.rl.agent import register_policies
+
+        register_policies()
 
 
 def episode_seed(scenario: str, agent: str, index: int) -> int:

@@ -138,36 +138,42 @@ class TraxEnv(gym.Env):
             high=np.array([U1_RANGE[1], U2_RANGE[1]], dtype=np.float32),
             dtype=np.float32,
         )
-        v_max, k_max = VELOCITY_LIMITS
-        # Odometry may wander off the map; bound it (and distances) generously around the map.
-        w, h = self.scenario.grid.size
-        corners = self.scenario.grid.to_world(np.array([[0, 0], [w, 0], [w, h], [0, h]]))
-        lo, hi = corners.min(axis=0) - POSE_MARGIN, corners.max(axis=0) + POSE_MARGIN
-        reach = float(np.hypot(*(hi - lo)))
-        f32 = np.float32
-        self._pose_box = spaces.Box(
-            np.array([lo[0], lo[1], -np.pi], f32), np.array([hi[0], hi[1], np.pi], f32)
-        )
-        self._path_box = spaces.Box(
-            np.array([-reach, -np.pi, 0.0, -np.pi], f32),
-            np.array([reach, np.pi, reach, np.pi], f32),
-        )
-        self.observation_space = spaces.Dict(
-            {
-                "pose": self._pose_box,
-                "velocity": spaces.Box(
-                    np.array([-v_max, -k_max], f32), np.array([v_max, k_max], f32)
-                ),
-                "laser": spaces.Box(0.0, profile.laser.max_range, (profile.laser.beams,), f32),
-                "path": self._path_box,
-            }
-        )
+        self.observation_space = self.observation_space_for(self.scenario)
+        self._pose_box: spaces.Box = self.observation_space["pose"]  # type: ignore[assignment]
+        self._path_box: spaces.Box = self.observation_space["path"]  # type: ignore[assignment]
         self._outline_body = footprint_points(profile, (0.0, 0.0, 0.0), spacing=0.1)
         self._renderer: Renderer | None = None
         self._window: HumanWindow | None = None
         self._trace: list[tuple[float, float]] = []
         self._odom_trace: list[tuple[float, float]] = []
         self._frame: SensorFrame | None = None
+
+    @staticmethod
+    def observation_space_for(scenario) -> spaces.Dict:
+        """The observation space on a scenario's (or an agent prior's) map and profile."""
+        profile = scenario.profile
+        v_max, k_max = VELOCITY_LIMITS
+        # Odometry may wander off the map; bound it (and distances) generously around the map.
+        w, h = scenario.grid.size
+        corners = scenario.grid.to_world(np.array([[0, 0], [w, 0], [w, h], [0, h]]))
+        lo, hi = corners.min(axis=0) - POSE_MARGIN, corners.max(axis=0) + POSE_MARGIN
+        reach = float(np.hypot(*(hi - lo)))
+        f32 = np.float32
+        return spaces.Dict(
+            {
+                "pose": spaces.Box(
+                    np.array([lo[0], lo[1], -np.pi], f32), np.array([hi[0], hi[1], np.pi], f32)
+                ),
+                "velocity": spaces.Box(
+                    np.array([-v_max, -k_max], f32), np.array([v_max, k_max], f32)
+                ),
+                "laser": spaces.Box(0.0, profile.laser.max_range, (profile.laser.beams,), f32),
+                "path": spaces.Box(
+                    np.array([-reach, -np.pi, 0.0, -np.pi], f32),
+                    np.array([reach, np.pi, reach, np.pi], f32),
+                ),
+            }
+        )
 
     # -- Gymnasium API ---------------------------------------------------------------------------
 

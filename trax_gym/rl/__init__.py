@@ -1,0 +1,1 @@
+"""Reinforcement learning with stable-baselines3: observations, envs, training, policy agents."""

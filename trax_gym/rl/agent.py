@@ -1,0 +1,116 @@
+"""Trained stable-baselines3 policies as benchmark agents (``ppo``, ``sac``, ``policy:DIR``).
+
+A policy folder holds ``model.zip`` (SB3's file) and ``policy.yaml`` (how it was trained: the
+algorithm, the observation version, the action box, the command, the hyper-parameters). The
+shipped ones live in ``baselines/policies/<name>/``; a training run's folder works the same way.
+Loading needs the ``rl`` extra (stable-baselines3, torch) and reads only local files.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from trax_gym.agents.base import Agent, Prior
+from trax_gym.resources import data_dir
+from trax_gym.rl.envs import to_chair_action
+from trax_gym.rl.observation import LearningObservation
+
+SHIPPED = ("ppo", "sac")
+POLICY_FILE = "policy.yaml"
+MODEL_FILE = "model.zip"
+
+
+def shipped_policy(name: str) -> Path:
+    """The folder of a shipped policy (``ppo`` or ``sac``)."""
+    return data_dir("baselines") / "policies" / name
+
+
+def read_policy_card(folder: str | Path) -> dict[str, Any]:
+    """``policy.yaml`` of a policy folder, checked for what loading needs."""
+    folder = Path(folder)
+    card_path = folder / POLICY_FILE
+    if not card_path.is_file() or not (folder / MODEL_FILE).is_file():
+        raise FileNotFoundError(
+            f"{folder}: not a policy folder (needs {POLICY_FILE} and {MODEL_FILE})"
+        )
+    card = yaml.safe_load(card_path.read_text(encoding="utf-8")) or {}
+    for key in ("algo", "observation", "action_low", "action_high"):
+        if key not in card:
+            raise ValueError(f"{card_path}: field {key!r} is missing")
+    if card["algo"] not in ("ppo", "sac"):
+        raise ValueError(f"{card_path}: field 'algo' must be ppo or sac (got {card['algo']!r})")
+    return card
+
+
+def algo_class(name: str) -> Any:
+    """The stable-baselines3 class of ``ppo`` or ``sac``."""
+    from stable_baselines3 import PPO, SAC
+
+    return {"ppo": PPO, "sac": SAC}[name]
+
+
+@cache
+def load_policy(folder: str) -> tuple[Any, dict[str, Any]]:
+    """(the SB3 model on the CPU, its card), cached per process."""
+    card = read_policy_card(folder)
+    model = algo_class(card["algo"]).load(str(Path(folder) / MODEL_FILE), device="cpu")
+    return model, card
+
+
+class PolicyAgent(Agent):
+    """A trained policy driving by the learning observation; deterministic actions."""
+
+    def __init__(self, prior: Prior, folder: str | Path, name: str = "policy"):
+        super().__init__(prior)
+        self.folder = str(Path(folder).resolve())
+        self.model, self.card = load_policy(self.folder)
+        self.name = name
+        self.low = np.asarray(self.card["action_low"], dtype=np.float64)
+        self.high = np.asarray(self.card["action_high"], dtype=np.float64)
+        self.features = LearningObservation(prior, self.low, self.high, self.card["observation"])
+
+    def reset(self) -> None:
+        super().reset()
+        self.features.reset()
+
+    def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        x = self.features(observation)
+        action, _ = self.model.predict(x, deterministic=True)
+        command = to_chair_action(action, self.low, self.high)
+        self.features.record(command)
+        return command.astype(np.float32)
+
+    def parameters(self) -> dict[str, Any]:
+        card = self.card
+        keep = ("algo", "observation", "action_low", "action_high", "target", "timesteps")
+        return {"folder": self.folder, **{k: card[k] for k in keep if k in card}}
+
+
+def register_policies() -> None:
+    """Register the shipped policies that exist as benchmark agents ``ppo`` and ``sac``
+    (only where stable-baselines3 is installed)."""
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        return
+    from trax_gym.benchmark.episodes import register_agent
+
+    for name in SHIPPED:
+        folder = shipped_policy(name)
+        if (folder / MODEL_FILE).is_file():
+            register_agent(name, _PolicyFactory(folder, name))
+
+
+@dataclass(frozen=True)
+class _PolicyFactory:
+    folder: Path
+    name: str
+
+    def __call__(self, prior: Prior) -> PolicyAgent:
+        return PolicyAgent(prior, self.folder, self.name)

@@ -1,0 +1,148 @@
+"""Training callbacks: a progress bar, atomic checkpoints, periodic evaluation, the curriculum."""
+
+from __future__ import annotations
+
+import os
+from collections import deque
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import yaml
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+
+if TYPE_CHECKING:
+    from trax_gym.rl.train import TrainConfig
+
+KEEP_CHECKPOINTS = 2
+
+
+class ProgressBar(BaseCallback):
+    """A tqdm bar over the run's total steps (resumed runs start where they stopped)."""
+
+    def __init__(self, total: int):
+        super().__init__()
+        self.total = total
+        self.bar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(
+            total=self.total, initial=self.num_timesteps, unit="step", dynamic_ncols=True
+        )
+
+    def _on_step(self) -> bool:
+        assert self.bar is not None
+        self.bar.update(self.num_timesteps - self.bar.n)
+        buf = self.model.ep_info_buffer
+        if buf and self.n_calls % 50 == 0:
+            self.bar.set_postfix(
+                ret=f"{np.mean([e['r'] for e in buf]):.2f}",
+                success=f"{np.mean([bool(e.get('is_success')) for e in buf]):.2f}",
+                refresh=False,
+            )
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class Checkpoint(BaseCallback):
+    """Every ``every`` steps: ``checkpoints/step_<N>.zip`` (+ the replay buffer for SAC, + the
+    curriculum level), each written to a temporary name and renamed, so an interrupted save never
+    leaves a broken checkpoint; only the newest ``KEEP_CHECKPOINTS`` are kept."""
+
+    def __init__(self, folder: Path, every: int, *, replay: bool, curriculum: bool):
+        super().__init__()
+        self.folder, self.every = folder, every
+        self.replay, self.curriculum = replay, curriculum
+        self._next = 0
+
+    def _on_training_start(self) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._next = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self.save()
+            self._next += self.every
+        return True
+
+    def save(self) -> None:
+        n = self.num_timesteps
+        base = self.folder / f"step_{n}"
+        if self.replay:
+            tmp = base.with_suffix(".tmp.pkl")
+            self.model.save_replay_buffer(str(tmp))  # type: ignore[attr-defined]
+            os.replace(tmp, base.with_suffix(".replay.pkl"))
+        if self.curriculum:
+            level = int(self.training_env.get_attr("level")[0])
+            base.with_suffix(".state.yaml").write_text(yaml.safe_dump({"level": level}))
+        tmp = base.with_suffix(".tmp.zip")
+        self.model.save(str(tmp))
+        os.replace(tmp, base.with_suffix(".zip"))  # the zip last: it marks a complete checkpoint
+        self._prune()
+
+    def _prune(self) -> None:
+        from trax_gym.rl.train import _STEP
+
+        found = sorted(
+            (int(m.group(1)), p)
+            for p in self.folder.glob("step_*.zip")
+            if (m := _STEP.search(p.name))
+        )
+        for _, path in found[:-KEEP_CHECKPOINTS]:
+            for suffix in (".zip", ".replay.pkl", ".state.yaml"):
+                path.with_suffix(suffix).unlink(missing_ok=True)
+
+
+class Curriculum(BaseCallback):
+    """Open the next ladder level when the newest level's recent success rate is high."""
+
+    def __init__(self, threshold: float, episodes: int):
+        super().__init__()
+        self.threshold, self.episodes = threshold, episodes
+        self.recent: deque[bool] = deque(maxlen=episodes)
+
+    def _on_step(self) -> bool:
+        level = int(self.training_env.get_attr("level")[0])
+        name = f"Ladder{level:02d}"
+        for done, info in zip(self.locals["dones"], self.locals["infos"]):
+            if done and info.get("scenario") == name:
+                self.recent.append(bool(info.get("is_success")))
+        if len(self.recent) == self.episodes and np.mean(self.recent) >= self.threshold:
+            level = max(self.training_env.env_method("raise_level"))
+            self.recent.clear()
+        self.logger.record("curriculum/level", level)
+        return True
+
+
+def training_callbacks(config: TrainConfig, run_dir: Path, eval_env, *, progress: bool):
+    """The callbacks of a run (see trax_gym.rl.train)."""
+    from trax_gym.rl.train import LADDER
+
+    ladder = config.target == (LADDER,)
+    cbs: list[BaseCallback] = [
+        Checkpoint(
+            run_dir / "checkpoints",
+            config.checkpoint_freq,
+            replay=config.algo == "sac",
+            curriculum=ladder,
+        ),
+        EvalCallback(
+            eval_env,
+            n_eval_episodes=config.eval_episodes,
+            eval_freq=max(config.eval_freq // config.n_envs, 1),
+            log_path=str(run_dir / "eval"),
+            best_model_save_path=str(run_dir / "eval"),
+            deterministic=True,
+            verbose=0,
+        ),
+    ]
+    if ladder:
+        cbs.append(Curriculum(config.curriculum.threshold, config.curriculum.episodes))
+    if progress:
+        cbs.append(ProgressBar(config.total_timesteps))
+    return CallbackList(cbs)

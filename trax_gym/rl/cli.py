@@ -1,0 +1,62 @@
+"""``trax-gym train``: argument parsing (the work is in trax_gym.rl.train)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+
+def add_train_parser(sub) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a PPO or SAC policy (needs the rl extra)",
+        description="Train PPO or SAC on scenarios or the ladder curriculum; every run folder "
+        "keeps its configuration, command, checkpoints, evaluations and TensorBoard logs.",
+    )
+    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
+    p.add_argument(
+        "--scenario",
+        action="append",
+        help="scenario name or YAML file (repeatable: a mix, one drawn per episode)",
+    )
+    p.add_argument("--ladder", action="store_true", help="the difficulty ladder as a curriculum")
+    p.add_argument("--steps", type=int, help="total environment steps (default: from the file)")
+    p.add_argument("--envs", type=int, help="parallel environments (default: from the file)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hyperparameters", help="YAML file (default: baselines/rl/<algo>.yaml)")
+    p.add_argument("--out", help="run folder (default: runs/<algo>-<target>-<seed>-<time>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--subprocess", action="store_true", help="one process per env (SubprocVecEnv)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=run_train)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    try:
+        from trax_gym.rl.train import LADDER, resolve_config, train
+    except ImportError as exc:
+        raise SystemExit(
+            f"trax-gym train needs the rl extra (pip install 'trax-gym[rl]'): {exc}"
+        ) from None
+    if args.resume:
+        if not args.out:
+            raise SystemExit("--resume needs --out RUN_FOLDER")
+        folder = train(args.out, resume=True, progress=not args.no_progress)
+    else:
+        if bool(args.scenario) == bool(args.ladder):
+            raise SystemExit("give --scenario NAME (repeatable) or --ladder")
+        target = [LADDER] if args.ladder else list(args.scenario)
+        overrides = {"seed": args.seed}
+        if args.steps is not None:
+            overrides["total_timesteps"] = args.steps
+        if args.envs is not None:
+            overrides["n_envs"] = args.envs
+        config = resolve_config(
+            args.algo, target, hyperparameters=args.hyperparameters, overrides=overrides
+        )
+        out = args.out or time.strftime(f"runs/{args.algo}-{config.key}-{args.seed}-%Y%m%d-%H%M%S")
+        folder = train(out, config, progress=not args.no_progress, subprocess=args.subprocess)
+    print(f"policy: {Path(folder) / 'model.zip'}  (card: policy.yaml; run: run.yaml)")
+    print(f"benchmark it: trax-gym benchmark --agents policy:{folder} --scenario NAME")
+    return 0

@@ -1,0 +1,349 @@
+"""``trax-gym train``: PPO and SAC from stable-baselines3 on a scenario, a mix, or the ladder.
+
+A run lives in one folder::
+
+    run.yaml            the resolved configuration, the arguments, the exact command, versions,
+                        and (when done) the wall time and the final step count
+    checkpoints/        step_<N>.zip (+ step_<N>.replay.pkl for SAC, step_<N>.state.yaml with the
+                        curriculum level), written atomically every ``checkpoint_freq`` steps
+    eval/               evaluations.npz (SB3's EvalCallback), best_model.zip
+    tb/                 TensorBoard logs (where tensorboard is installed)
+    model.zip           the final policy;  policy.yaml  its card (see trax_gym.rl.agent)
+
+``--resume`` continues an interrupted run from its newest checkpoint to the configured total;
+the folder then makes a policy agent (``--agents policy:DIR`` in the benchmark).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import platform
+import re
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from trax_gym.config import ConfigError, from_mapping, load_yaml, merge, to_mapping
+from trax_gym.resources import data_dir
+from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE, algo_class
+
+ALGOS = ("ppo", "sac")
+LADDER = "ladder"
+
+
+@dataclass(frozen=True)
+class Curriculum:
+    """Ladder curriculum: open the next level when the success rate of the last ``episodes``
+    episodes on the newest level reaches ``threshold``."""
+
+    start: int = 0
+    top: int = 49
+    window: int = 3
+    threshold: float = 0.8
+    episodes: int = 40
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run; the hyper-parameter files hold these fields (see baselines/rl/)."""
+
+    algo: str
+    target: tuple[str, ...]
+    """Scenario names or files, or ("ladder",) for the curriculum."""
+    total_timesteps: int = 500_000
+    n_envs: int = 8
+    seed: int = 0
+    observation: str = "v1"
+    action_low: tuple[float, float] = (0.0, -0.15)
+    action_high: tuple[float, float] = (0.20, 0.15)
+    net_arch: tuple[int, ...] = (64, 64)
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Passed to the SB3 constructor (learning_rate, n_steps, batch_size, gamma, …)."""
+    eval_scenarios: tuple[str, ...] = ()
+    """Evaluated every ``eval_freq`` steps (default: the target; the ladder: every 10th level)."""
+    eval_freq: int = 25_000
+    eval_episodes: int = 6
+    checkpoint_freq: int = 50_000
+    torch_threads: int = 1
+    curriculum: Curriculum = Curriculum()
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ConfigError(f"must be one of {ALGOS}", field="algo", value=self.algo)
+        if not self.target:
+            raise ConfigError("name at least one scenario, or 'ladder'", field="target")
+        if LADDER in self.target and len(self.target) > 1:
+            raise ConfigError("'ladder' trains alone", field="target", value=list(self.target))
+        for name in ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ConfigError("must be a positive integer", field=name, value=value)
+
+    @property
+    def key(self) -> str:
+        """The hyper-parameter file's key for this target: names joined by '+'."""
+        return "+".join(Path(t).stem if t.endswith((".yaml", ".yml")) else t for t in self.target)
+
+    def evaluation(self) -> list[str]:
+        if self.eval_scenarios:
+            return list(self.eval_scenarios)
+        if self.target == (LADDER,):
+            return [f"Ladder{k:02d}" for k in range(0, self.curriculum.top + 1, 10)]
+        return list(self.target)
+
+
+def hyperparameters_file(algo: str) -> Path:
+    return data_dir("baselines") / "rl" / f"{algo}.yaml"
+
+
+def resolve_config(
+    algo: str,
+    target: list[str],
+    *,
+    hyperparameters: str | Path | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> TrainConfig:
+    """The configuration for ``algo`` on ``target``: the file's ``default`` section, then the
+    section keyed by the target (e.g. ``StraightCorridor+LTurn`` or ``ladder``), then
+    ``overrides`` (command-line values)."""
+    source = Path(hyperparameters) if hyperparameters else hyperparameters_file(algo)
+    sections = load_yaml(source)
+    if not isinstance(sections, dict):
+        raise ConfigError("must map target keys to settings", source=str(source))
+    data: dict[str, Any] = {}
+    key = TrainConfig(algo=algo, target=tuple(target)).key
+    for name in ("default", key):
+        section = sections.get(name) or {}
+        if not isinstance(section, dict):
+            raise ConfigError("must be a mapping", field=name, source=str(source))
+        data = merge(data, section) if data else dict(section)
+    data = {**data, "algo": algo, "target": list(target), **(overrides or {})}
+    return from_mapping(TrainConfig, data, source=source)
+
+
+# -- the run folder --------------------------------------------------------------------------------
+
+_STEP = re.compile(r"step_(\d+)\.zip$")
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[int, Path] | None:
+    """(steps, path) of the newest checkpoint in ``run_dir``, or None."""
+    found = []
+    for path in (run_dir / "checkpoints").glob("step_*.zip"):
+        m = _STEP.search(path.name)
+        if m:
+            found.append((int(m.group(1)), path))
+    return max(found) if found else None
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    import trax_gym
+
+    found = {
+        "trax_gym": getattr(trax_gym, "__version__", "?"),
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+    }
+    return {k: str(v) for k, v in found.items()}
+
+
+def _write_yaml(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _machine() -> str:
+    return f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}"
+
+
+# -- environments --------------------------------------------------------------------------------
+
+
+def make_env_factory(config: TrainConfig, scenarios: list[str] | None = None):
+    """A picklable factory of one training (or, with ``scenarios``, evaluation) env."""
+    from trax_gym.rl.envs import LadderCurriculum, ScenarioMix
+
+    kwargs = {
+        "action_low": config.action_low,
+        "action_high": config.action_high,
+        "observation": config.observation,
+    }
+    if scenarios is None and config.target == (LADDER,):
+        c = config.curriculum
+        return _Factory(LadderCurriculum, {"level": c.start, "top": c.top, "window": c.window})
+    return _Factory(ScenarioMix, {"scenarios": list(scenarios or config.target), **kwargs})
+
+
+@dataclass(frozen=True)
+class _Factory:
+    cls: Any
+    kwargs: dict[str, Any]
+
+    def __call__(self):
+        return self.cls(**self.kwargs)
+
+
+def make_vec_env(config: TrainConfig, *, subprocess: bool = False, scenarios=None, n=None):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    factory = make_env_factory(config, scenarios)
+    n = n or config.n_envs
+    vec_cls = SubprocVecEnv if subprocess and n > 1 else DummyVecEnv
+    venv = VecMonitor(vec_cls([factory] * n), info_keywords=("is_success",))
+    return venv
+
+
+def make_model(config: TrainConfig, venv, tensorboard: str | None):
+    return algo_class(config.algo)(
+        "MlpPolicy",
+        venv,
+        seed=config.seed,
+        verbose=0,
+        device="cpu",
+        tensorboard_log=tensorboard,
+        policy_kwargs={"net_arch": list(config.net_arch)},
+        **config.algo_kwargs,
+    )
+
+
+def _tensorboard_dir(run_dir: Path) -> str | None:
+    try:
+        import tensorboard  # noqa: F401
+    except ImportError:
+        return None
+    return str(run_dir / "tb")
+
+
+# -- training ------------------------------------------------------------------------------------
+
+
+def train(
+    run_dir: str | Path,
+    config: TrainConfig | None = None,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    subprocess: bool = False,
+    command: str | None = None,
+) -> Path:
+    """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the policy folder.
+
+    A new run refuses a folder that already holds one; ``resume`` reads the configuration from
+    the folder's ``run.yaml`` and continues from the newest checkpoint.
+    """
+    import torch
+
+    from trax_gym.rl import callbacks
+
+    run_dir = Path(run_dir)
+    run_file = run_dir / "run.yaml"
+    if resume:
+        if not run_file.is_file():
+            raise FileNotFoundError(f"{run_dir}: no run to resume (no run.yaml)")
+        record = yaml.safe_load(run_file.read_text(encoding="utf-8"))
+        config = from_mapping(TrainConfig, record["config"], source=run_file)
+    else:
+        if config is None:
+            raise ValueError("a new run needs a configuration")
+        if run_file.exists():
+            raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
+        run_dir.mkdir(parents=True, exist_ok=True)
+        record = {
+            "config": to_mapping(config),
+            "command": command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+            "machine": _machine(),
+            "versions": _versions(),
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            "finished": False,
+            "wall_seconds": 0.0,
+        }
+        _write_yaml(run_file, record)
+    torch.set_num_threads(config.torch_threads)
+    venv = make_vec_env(config, subprocess=subprocess)
+    eval_env = make_vec_env(config, scenarios=config.evaluation(), n=1)
+    tb = _tensorboard_dir(run_dir)
+    checkpoint = latest_checkpoint(run_dir) if resume else None
+    level = config.curriculum.start
+    if checkpoint is not None:
+        path = checkpoint[1]
+        model = algo_class(config.algo).load(str(path), env=venv, device="cpu", tensorboard_log=tb)
+        replay = path.with_suffix(".replay.pkl")
+        if config.algo == "sac" and replay.is_file():
+            model.load_replay_buffer(str(replay))  # type: ignore[attr-defined]
+        state_file = path.with_suffix(".state.yaml")
+        if state_file.is_file():
+            level = int(yaml.safe_load(state_file.read_text(encoding="utf-8")).get("level", level))
+    else:
+        model = make_model(config, venv, tb)
+    if config.target == (LADDER,):
+        venv.env_method("set_level", level)
+    done = int(model.num_timesteps)
+    remaining = config.total_timesteps - done
+    started = time.perf_counter()
+    if remaining > 0:
+        cbs = callbacks.training_callbacks(config, run_dir, eval_env, progress=progress)
+        try:
+            model.learn(
+                remaining,
+                callback=cbs,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name=config.algo,
+            )
+        finally:
+            record["wall_seconds"] = round(
+                float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
+            )
+            record.setdefault("resumed", [])
+            if checkpoint is not None:
+                record["resumed"].append({"from_step": done, "command": shlex.join(sys.argv)})
+            _write_yaml(run_file, record)
+    tmp = run_dir / "model.tmp.zip"
+    model.save(str(tmp))
+    os.replace(tmp, run_dir / MODEL_FILE)
+    record.update(finished=True, timesteps=int(model.num_timesteps))
+    _write_yaml(run_file, record)
+    write_policy_card(run_dir, config, record)
+    venv.close()
+    eval_env.close()
+    return run_dir
+
+
+def write_policy_card(run_dir: Path, config: TrainConfig, record: dict[str, Any]) -> None:
+    """``policy.yaml``: what an agent needs to run the policy, and how it was made."""
+    card = {
+        "algo": config.algo,
+        "observation": config.observation,
+        "action_low": list(config.action_low),
+        "action_high": list(config.action_high),
+        "target": list(config.target),
+        "timesteps": record.get("timesteps"),
+        "wall_seconds": record.get("wall_seconds"),
+        "machine": record.get("machine"),
+        "command": record.get("command"),
+        "versions": record.get("versions"),
+        "config": dataclasses.asdict(config),
+    }
+    _write_yaml(run_dir / POLICY_FILE, _plain(card))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
