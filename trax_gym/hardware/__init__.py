@@ -1,0 +1,1 @@
+"""The hardware side: backends that drive the real chair with the simulator's step API."""
