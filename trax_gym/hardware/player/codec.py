@@ -305,6 +305,14 @@ class MessageReader:
         """Bytes received but not yet part of a complete message."""
         return len(self._buf) + (HEADER_SIZE if self._head is not None else 0)
 
+    def describe_pending(self) -> str:
+        """What a partly received message is so far (for timeout messages), or ''."""
+        if self._head is not None:
+            return f"{len(self._buf)} of {self._head.size} B of {self._head.describe()}"
+        if self._buf:
+            return f"{len(self._buf)} of {HEADER_SIZE} B of a header"
+        return ""
+
     def feed(self, data: bytes) -> list[tuple[Header, bytes]]:
         self._buf += data
         return list(self._messages())
