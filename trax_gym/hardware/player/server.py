@@ -111,12 +111,14 @@ class ServerFaults:
     """Fault injection for tests: the server thread reads these on every use.
 
     publish_position2d, publish_laser: publish that device's data; refuse: device names
-    (e.g. ``"laser:0"``) whose subscriptions are NACKed.
+    (e.g. ``"laser:0"``) whose subscriptions are NACKed; mute: send nothing more to any client
+    (a hung server: the connections stay open, replies are held back).
     """
 
     publish_position2d: bool = True
     publish_laser: bool = True
     refuse: set[str] = field(default_factory=set)
+    mute: bool = False
 
 
 @dataclass
@@ -632,7 +634,7 @@ class PlayerServer:
     # -- sockets ----------------------------------------------------------------------------------
 
     def _send(self, client: _Client) -> None:
-        if client.out:
+        if client.out and not self.faults.mute:
             try:
                 sent = client.sock.send(client.out)
                 del client.out[:sent]

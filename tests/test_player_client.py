@@ -1,0 +1,370 @@
+"""PlayerChair end to end on loopback against the simulator's PlayerServer (lockstep clock,
+ephemeral ports, every server stopped by a finalizer): the same frames as the simulator, both
+protocol generations, and the faults the hardware layer must turn into clear errors."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from trax_gym.chair import ControlError, SimChair
+from trax_gym.envs import TraxEnv
+from trax_gym.envs.trax_env import resolve_scenario
+from trax_gym.hardware.player.client import (
+    BackendURL,
+    PlayerChair,
+    PlayerError,
+    parse_backend_url,
+)
+from trax_gym.hardware.player.codec import (
+    INTERF_POSITION2D,
+    MSG_DATA,
+    POSITION2D_DATA_STATE,
+    Generation,
+    Header,
+    pack_message,
+)
+from trax_gym.hardware.player.encoding import CommandEncoding
+from trax_gym.hardware.player.server import PlayerServer
+
+GENS = [Generation.V2, Generation.V3]
+IDS = ["v2", "v3"]
+SEED = 5
+
+
+@pytest.fixture(scope="module")
+def corridor():
+    return resolve_scenario("StraightCorridor")
+
+
+@pytest.fixture
+def serve(request, corridor):
+    """serve(gen, **kw) → a started lockstep PlayerServer; chair(server, **kw) → a connected
+    PlayerChair. All are closed and stopped when the test ends."""
+    servers, chairs = [], []
+
+    def start(gen=Generation.V3, scenario=corridor, **kwargs):
+        kwargs.setdefault("clock", "lockstep")
+        server = PlayerServer(scenario, port=0, generation=gen, seed=SEED, **kwargs)
+        servers.append(server)
+        return server.start()
+
+    def chair(server, scenario=corridor, connect=True, **kwargs):
+        kwargs.setdefault("timeout", 1.0)
+        c = PlayerChair(
+            "127.0.0.1", server.port, profile=scenario.profile, start_pose=scenario.start, **kwargs
+        )
+        chairs.append(c)
+        return c.connect() if connect else c
+
+    def finish():
+        for c in chairs:
+            c.close()
+        for s in servers:
+            s.stop()
+        for s in servers:
+            assert s.error is None, s.error
+
+    request.addfinalizer(finish)
+    start.chair = chair  # type: ignore[attr-defined]
+    return start
+
+
+def reference_chair(scenario) -> SimChair:
+    """The simulation the server runs, stepped here in the same way."""
+    sim = SimChair(scenario.grid, scenario.profile, start_pose=scenario.start)
+    sim.reset(seed=SEED, obstacles=scenario.draw_obstacles(np.random.default_rng(SEED)))
+    return sim
+
+
+@pytest.mark.parametrize("gen", GENS, ids=IDS)
+def test_driving_straight_gives_the_simulators_own_frames(serve, corridor, gen):
+    server = serve(gen)
+    chair = serve.chair(server)
+    assert chair.generation is gen
+    assert repr(chair).startswith(f"PlayerChair(player://127.0.0.1:{server.port}")
+    ref = reference_chair(corridor)
+    frame = chair.reset(seed=123)
+    np.testing.assert_allclose(frame.odom_pose, corridor.start, atol=1e-12)
+    assert frame.time == 0.0 and frame.encoder_counts is None
+    # 2.0.x carries the pose in floats (relative to the driver's start); 3.x in doubles
+    tol = 2e-6 if gen is Generation.V2 else 1e-9
+    for _ in range(40):
+        frame = chair.step(0.2, 0.01)
+        want = ref.step(0.2, 0.01)
+        assert frame.time == pytest.approx(want.time, abs=1e-12)
+        assert frame.laser_time == frame.time
+        np.testing.assert_allclose(frame.odom_pose, want.odom_pose, atol=tol)
+        np.testing.assert_allclose(frame.odom_velocity, want.odom_velocity, atol=tol)
+        np.testing.assert_array_equal(  # ranges go as float32 in both generations
+            frame.laser_ranges.astype(np.float32), want.laser_ranges.astype(np.float32)
+        )
+    assert frame.odom_pose[0] - corridor.start[0] > 1.0  # it went somewhere
+    np.testing.assert_allclose(server.truth().pose, ref.truth().pose, atol=1e-12)
+    assert set(chair.last_update) == {"position2d", "laser"} and chair.stall is False
+    assert chair.last_update["position2d"][0] == pytest.approx(4.0)
+
+
+def test_reset_maps_the_driver_odometry_onto_the_given_pose(serve, corridor):
+    server = serve(Generation.V3, odometry_frame="map")  # the driver reports map coordinates
+    chair = serve.chair(server)
+    chair.reset()
+    ref = reference_chair(corridor)
+    for _ in range(10):
+        frame, want = chair.step(0.2, 0.0), ref.step(0.2, 0.0)
+    np.testing.assert_allclose(frame.odom_pose, want.odom_pose, atol=1e-12)
+    # a new reset maps the present odometry onto a pose of our choosing
+    x0, y0, th0 = frame.odom_pose
+    frame = chair.reset(pose=(1.0, 2.0, math.pi / 2))
+    np.testing.assert_allclose(frame.odom_pose, (1.0, 2.0, math.pi / 2), atol=1e-12)
+    assert frame.time == 0.0
+    frame, want = chair.step(0.2, 0.0), ref.step(0.2, 0.0)
+    dx, dy = want.odom_pose[0] - x0, want.odom_pose[1] - y0
+    ahead = math.cos(th0) * dx + math.sin(th0) * dy  # the same motion, turned by +90° - θ0
+    left = -math.sin(th0) * dx + math.cos(th0) * dy
+    np.testing.assert_allclose(frame.odom_pose[:2], (1.0 - left, 2.0 + ahead), atol=1e-9)
+    assert frame.time == pytest.approx(0.1)
+
+
+def test_generation_override_and_backend_urls(serve, corridor):
+    server = serve(Generation.V2)
+    chair = serve.chair(server, generation=2)
+    assert chair.generation is Generation.V2 and chair.banner == "Player v.2.0.5"
+    assert parse_backend_url("player://chair.local:6666?generation=3") == BackendURL(
+        "chair.local", 6666, Generation.V3
+    )
+    assert parse_backend_url("player://10.0.0.2") == BackendURL("10.0.0.2", 6665, None)
+    for bad, match in [
+        ("tcp://host:6665", "expected player://HOST:PORT"),
+        ("player://:6665", "no host"),
+        ("player://host:99999", "port"),
+        ("player://host?gen=3", "unknown option"),
+        ("player://host?generation=4", "use 2 or 3"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            parse_backend_url(bad)
+    c = PlayerChair.from_url(f"player://127.0.0.1:{server.port}?generation=2", "StraightCorridor")
+    assert (c.port, c.forced_generation, c.start_pose) == (
+        server.port,
+        Generation.V2,
+        corridor.start,
+    )
+    assert not c.connected  # construction does no I/O
+
+
+@pytest.mark.parametrize("gen", GENS, ids=IDS)
+def test_a_nack_on_subscribe_is_an_error_naming_the_device(serve, gen):
+    server = serve(gen)
+    server.faults.refuse.add("laser:0")
+    chair = serve.chair(server, connect=False)
+    with pytest.raises(PlayerError, match=r"server refused laser:0 \(NACK\)"):
+        chair.connect()
+    assert not chair.connected
+    chair.close()  # still safe
+
+
+def test_no_server_is_a_clear_error(serve):
+    server = serve(Generation.V3)
+    port = server.port
+    server.stop()
+    chair = serve.chair(server, connect=False)
+    with pytest.raises(
+        PlayerError, match=rf"cannot connect to the Player server at 127.0.0.1:{port}"
+    ):
+        chair.connect()
+
+
+@pytest.mark.parametrize("gen", GENS, ids=IDS)
+def test_server_vanishing_mid_drive_is_a_player_error_and_close_stays_safe(serve, gen):
+    server = serve(gen)
+    chair = serve.chair(server)
+    chair.reset()
+    for _ in range(3):
+        chair.step(0.2, 0.0)
+    server.stop()
+    with pytest.raises(PlayerError, match="Player server"):
+        for _ in range(3):  # the first send may still land in the kernel's buffer
+            chair.step(0.2, 0.0)
+    with pytest.raises(PlayerError, match="link is down"):
+        chair.advance()
+    assert isinstance(PlayerError("x"), ConnectionError)
+    chair.close()
+    chair.close()
+
+
+@pytest.mark.parametrize(
+    ("raw", "match"),
+    [
+        (  # a DATA_STATE 8 bytes short
+            pack_message(INTERF_POSITION2D, 0, MSG_DATA, POSITION2D_DATA_STATE, bytes(20)),
+            r"malformed position2d:0 DATA subtype 1 \(20 B\).*truncated",
+        ),
+        (  # a header announcing 52 B, then only 20 B: no hang, the timeout names what came
+            Header(0, 0, INTERF_POSITION2D, 0, MSG_DATA, 1, 0.0, 0, 52).pack() + bytes(20),
+            r"no SYNCH after REQ_DATA .* within 0.5 s \(received 20 of 52 B of position2d:0 DATA",
+        ),
+        (  # garbage: an unknown message type
+            Header(0, 0, 1, 0, 42, 0, 0.0, 0, 0).pack(),
+            "malformed message from the Player server: message header with unknown type",
+        ),
+        (  # a 3.x SYNCH subtype in a 2.0.x stream is caught by the generation's rules
+            pack_message(1, 0, 5, 7),
+            "malformed player:0 SYNCH subtype 7",
+        ),
+    ],
+    ids=["short-payload", "truncated", "unknown-type", "bad-synch"],
+)
+def test_malformed_or_truncated_messages_are_clear_player_errors(serve, raw, match):
+    server = serve(Generation.V2)
+    chair = serve.chair(server, timeout=0.5)
+    chair.reset()
+    server.faults.publish_position2d = server.faults.publish_laser = False
+    server.inject(raw)
+    server.faults.mute = True  # and then silence: the client must not wait forever
+    with pytest.raises(PlayerError, match=match):
+        chair.step(0.1, 0.0)
+    chair.close()
+
+
+def test_non_finite_controls_raise_and_nothing_goes_on_the_wire(serve):
+    server = serve(Generation.V3)
+    chair = serve.chair(server)
+    chair.reset()
+    chair.step(0.2, 0.0)
+    sent = server.commands_received
+    for bad in (math.nan, math.inf, "fast"):
+        with pytest.raises(ControlError):
+            chair.apply_controls(bad, 0.0)
+        with pytest.raises(ControlError):
+            chair.send_command(0.1, bad)
+    scaled = PlayerChair(profile=chair.profile, encoding=CommandEncoding(u1_scale=1e308))
+    with pytest.raises(ControlError, match="non-finite"):
+        scaled.apply_controls(1e10, 0.0)
+    server.truth()
+    assert server.commands_received == sent
+    chair.advance()  # the held command is still the last good one
+    assert server.controls == (0.2, 0.0)
+
+
+def test_stale_laser_keeps_the_old_scan_and_its_time(serve):
+    server = serve(Generation.V3)
+    chair = serve.chair(server)
+    chair.reset()
+    first = chair.step(0.2, 0.0)
+    server.faults.publish_laser = False
+    for _ in range(3):
+        frame = chair.step(0.2, 0.0)
+    assert frame.time == pytest.approx(0.4) and frame.laser_time == pytest.approx(first.time)
+    np.testing.assert_array_equal(frame.laser_ranges, first.laser_ranges)
+    assert chair.last_update["laser"][0] == pytest.approx(0.1)
+    assert chair.last_update["position2d"][0] == pytest.approx(0.4)
+
+
+def test_send_command_is_safe_from_another_thread_while_driving(serve):
+    server = serve(Generation.V3)
+    chair = serve.chair(server)
+    chair.reset()
+    stop, errors = threading.Event(), []
+
+    def watchdog():
+        while not stop.is_set():
+            try:
+                chair.send_neutral()
+            except Exception as exc:  # reported below
+                errors.append(exc)
+                return
+            stop.wait(0.002)
+
+    t = threading.Thread(target=watchdog, daemon=True)
+    t.start()
+    try:
+        for _ in range(30):
+            chair.step(0.2, 0.0)
+    finally:
+        stop.set()
+        t.join(2.0)
+    assert errors == [] and chair.connected
+    assert server.commands_received > 30  # its neutral commands arrived whole
+
+
+def test_close_sends_neutral_and_unsubscribes(serve):
+    server = serve(Generation.V3)
+    chair = serve.chair(server)
+    chair.reset()
+    chair.step(0.2, 0.05)
+    assert server.controls == (0.2, 0.05)
+    chair.close()
+    server.truth()
+    assert server.controls == (0.0, 0.0)
+    with pytest.raises(PlayerError, match="connect"):
+        chair.send_neutral()
+
+
+def test_vel_encoding_drives_the_server_the_same(serve):
+    enc = CommandEncoding("vel", u1_scale=2.0, u2_scale=0.5, u1_offset=0.1)
+    server = serve(Generation.V2, encoding=enc)
+    chair = serve.chair(server, encoding=enc)
+    chair.reset()
+    chair.step(0.2, 0.04)
+    u1, u2 = server.controls
+    assert u1 == pytest.approx(0.2, abs=1e-6) and u2 == pytest.approx(0.04, abs=1e-6)
+
+
+def test_a_mismatched_encoding_holds_neutral_on_the_server(serve):
+    server = serve(Generation.V3)  # expects CMD_CAR
+    chair = serve.chair(server, encoding=CommandEncoding("vel"))
+    chair.reset()
+    frame = chair.step(0.25, 0.0)
+    assert server.controls == (0.0, 0.0) and frame.time == pytest.approx(0.1)
+
+
+@pytest.mark.parametrize("gen", GENS, ids=IDS)
+def test_base_trajectory_planner_drives_door_to_corridor_through_player(serve, gen):
+    """The issue's headline: the planner through PlayerChair against the Player server reaches
+    the goal, judged by the server-side simulator's ground truth."""
+    from trax_gym.agents import Prior, Status
+    from trax_gym.benchmark.episodes import make_agent
+
+    scenario = resolve_scenario("DoorToCorridor")
+    server = serve(gen, scenario=scenario)
+    chair = serve.chair(server, scenario=scenario)
+    env = TraxEnv(scenario, chair=chair)
+    obs, _ = env.reset(seed=0)
+    agent = make_agent("base-trajectory", Prior.from_scenario(scenario))
+    agent.reset()
+    path = scenario.path
+    segment, success, contacts = 0, False, 0
+    for _ in range(scenario.max_episode_steps):
+        action, _ = agent.predict(obs)
+        if agent.status is Status.STOPPED:
+            break
+        obs, _, _, truncated, _ = env.step(action)
+        truth = server.truth()
+        contacts += len(truth.contacts)
+        segment = path.switch_segment(segment, truth.pose[:2])
+        if path.reached_goal(truth.pose[:2], segment):
+            success = True
+            break
+        if truncated or agent.status is Status.FINISHED:
+            break
+    env.close()
+    assert success and contacts == 0, (truth.pose, segment, agent.status)
+
+
+def test_scan_with_another_beam_count_is_refused(serve, corridor):
+    server = serve(Generation.V3)
+    import dataclasses
+
+    wide = dataclasses.replace(
+        corridor.profile, laser=dataclasses.replace(corridor.profile.laser, beams=361)
+    )
+    chair = PlayerChair("127.0.0.1", server.port, profile=wide, timeout=1.0)
+    try:
+        chair.connect()
+        with pytest.raises(PlayerError, match="181 ranges; the profile expects 361"):
+            chair.reset()
+    finally:
+        chair.close()
