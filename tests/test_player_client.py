@@ -368,3 +368,25 @@ def test_scan_with_another_beam_count_is_refused(serve, corridor):
             chair.reset()
     finally:
         chair.close()
+
+
+@pytest.mark.parametrize("gen", GENS, ids=IDS)
+def test_realtime_server_frames_follow_the_servers_clock(serve, gen):
+    server = serve(gen, clock="realtime", speed=10.0)
+    chair = serve.chair(server)
+    frame = chair.reset()
+    times = [frame.time]
+    for _ in range(10):
+        times.append(chair.step(0.2, 0.0).time)  # 2.0.x may SYNCH without new data
+        threading.Event().wait(0.01)
+    assert times == sorted(times) and times[-1] > 0.0
+    assert server.controls == (0.2, 0.0)
+
+
+def test_package_docstring_example_runs():
+    import doctest
+
+    import trax_gym.hardware.player as package
+
+    result = doctest.testmod(package, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

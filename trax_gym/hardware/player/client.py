@@ -40,7 +40,6 @@ import threading
 import time
 import urllib.parse
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -203,7 +202,7 @@ class PlayerChair(Chair):
         from trax_gym.envs.trax_env import resolve_scenario
 
         where = parse_backend_url(url)
-        s = resolve_scenario(scenario if not isinstance(scenario, Path) else str(scenario))
+        s = resolve_scenario(scenario)
         return cls(
             where.host,
             where.port,
@@ -325,6 +324,12 @@ class PlayerChair(Chair):
         self._pull()
         self._check_scan()
         return self._frame()
+
+    def __enter__(self) -> PlayerChair:
+        """``with PlayerChair(...) as chair``: connects (unless connected); leaving closes."""
+        if self._sock is None:
+            self.connect()
+        return self
 
     def close(self) -> None:
         """Send neutral, unsubscribe, close the socket; idempotent, errors only logged."""
