@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -243,10 +244,8 @@ def test_non_finite_controls_raise_and_nothing_goes_on_the_wire(serve):
     scaled = PlayerChair(profile=chair.profile, encoding=CommandEncoding(u1_scale=1e308))
     with pytest.raises(ControlError, match="non-finite"):
         scaled.apply_controls(1e10, 0.0)
-    server.truth()
-    assert server.commands_received == sent
     chair.advance()  # the held command is still the last good one
-    assert server.controls == (0.2, 0.0)
+    assert server.commands_received == sent + 1 and server.controls == (0.2, 0.0)
 
 
 def test_stale_laser_keeps_the_old_scan_and_its_time(serve):
@@ -267,7 +266,7 @@ def test_send_command_is_safe_from_another_thread_while_driving(serve):
     server = serve(Generation.V3)
     chair = serve.chair(server)
     chair.reset()
-    stop, errors = threading.Event(), []
+    stop, errors, sent = threading.Event(), [], []
 
     def watchdog():
         while not stop.is_set():
@@ -276,6 +275,7 @@ def test_send_command_is_safe_from_another_thread_while_driving(serve):
             except Exception as exc:  # reported below
                 errors.append(exc)
                 return
+            sent.append(1)
             stop.wait(0.002)
 
     t = threading.Thread(target=watchdog, daemon=True)
@@ -286,8 +286,9 @@ def test_send_command_is_safe_from_another_thread_while_driving(serve):
     finally:
         stop.set()
         t.join(2.0)
-    assert errors == [] and chair.connected
-    assert server.commands_received > 30  # its neutral commands arrived whole
+    assert errors == [] and chair.connected and sent
+    chair.step(0.2, 0.0)  # after everything the watchdog sent
+    assert server.commands_received == 31 + len(sent)  # every command arrived whole
 
 
 def test_close_sends_neutral_and_unsubscribes(serve):
@@ -297,7 +298,9 @@ def test_close_sends_neutral_and_unsubscribes(serve):
     chair.step(0.2, 0.05)
     assert server.controls == (0.2, 0.05)
     chair.close()
-    server.truth()
+    deadline = time.monotonic() + 2.0
+    while server.controls != (0.0, 0.0) and time.monotonic() < deadline:
+        time.sleep(0.01)
     assert server.controls == (0.0, 0.0)
     with pytest.raises(PlayerError, match="connect"):
         chair.send_neutral()

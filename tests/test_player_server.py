@@ -261,7 +261,6 @@ def test_full_queue_drops_new_messages_and_v3_reports_the_overflow(serve, gen, c
     client.request(PLAYER_REQ_DATAMODE, DataMode(DATAMODE_PULL).pack())
     for _ in range(commands):
         client.command(0.0, 0.0)
-    server.truth()  # the server thread has handled every command before answering this
     limit = gen.queue_limit
     data, synch = client.pull()
     assert len(data) == limit
@@ -286,7 +285,7 @@ def test_unsubscribe_acks_stops_the_chair_and_ignores_further_commands(serve):
     assert server.controls == (0.0, 0.0)  # trusted drivers stop on unsubscribe
     before = server.commands_received
     client.command(0.2, 0.0)
-    server.truth()
+    client.subscribe(INTERF_LASER)  # its reply comes after the command was handled
     assert server.commands_received == before and server.truth().time == pytest.approx(0.1)
 
 
