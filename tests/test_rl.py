@@ -165,8 +165,7 @@ def test_ppo_learns_to_beat_a_random_policy_on_the_straight_corridor(tmp_path):
     assert learned > random + 2.0, (learned, random)
 
 
-def test_an_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
-    run_dir = tmp_path / "run"
+def small_run_command(tmp_path, run_dir):
     hp = tmp_path / "hp.yaml"
     section = {
         "n_envs": 2,
@@ -179,13 +178,43 @@ def test_an_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
     hp.write_text(yaml.safe_dump({"default": section}))
     cmd = [sys.executable, "-m", "trax_gym.cli", "train", "--scenario", "StraightCorridor"]
     cmd += ["--hyperparameters", str(hp), "--out", str(run_dir), "--no-progress"]
+    return cmd
+
+
+def wait_for_checkpoint(proc, run_dir, steps):
+    deadline = time.monotonic() + 120
+    while latest_checkpoint(run_dir) is None or latest_checkpoint(run_dir)[0] < steps:
+        assert proc.poll() is None, "training ended early"
+        assert time.monotonic() < deadline, "no checkpoint within 120 s"
+        time.sleep(0.2)
+
+
+def test_ctrl_c_saves_a_checkpoint_of_the_current_step(tmp_path):
+    run_dir = tmp_path / "run"
+    cmd = small_run_command(tmp_path, run_dir)
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, text=True)
+    try:
+        wait_for_checkpoint(proc, run_dir, 1024)
+        time.sleep(1.0)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130
+    steps, _ = latest_checkpoint(run_dir)
+    # the checkpoint is of the step the interrupt came at (periodic ones are at multiples of 1024)
+    assert f"interrupted at step {steps}" in out and "trax-gym train --resume --out" in out
+    assert not yaml.safe_load((run_dir / "run.yaml").read_text())["finished"]
+
+
+def test_an_interrupted_run_resumes_from_its_last_checkpoint(tmp_path):
+    run_dir = tmp_path / "run"
+    cmd = small_run_command(tmp_path, run_dir)
     proc = subprocess.Popen(cmd, start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
-        while latest_checkpoint(run_dir) is None or latest_checkpoint(run_dir)[0] < 2048:
-            assert proc.poll() is None, "training ended early"
-            assert time.monotonic() < deadline, "no checkpoint within 120 s"
-            time.sleep(0.2)
+        wait_for_checkpoint(proc, run_dir, 2048)
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()

@@ -1,7 +1,7 @@
 # SAC hyper-parameters for `trax-gym train --algo sac`, keyed by training target (see ppo.yaml).
 default:
-  total_timesteps: 200000
-  n_envs: 4
+  total_timesteps: 300000
+  n_envs: 2
   observation: v1
   action_low: [0.0, -0.15]
   action_high: [0.20, 0.15]
@@ -9,15 +9,18 @@ default:
   algo_kwargs:
     learning_rate: 0.0003
     buffer_size: 200000
-    learning_starts: 5000
+    learning_starts: 10000
     batch_size: 256
     tau: 0.005
     gamma: 0.99
-    train_freq: 1                 # every step of the 4 envs (4 transitions) ...
-    gradient_steps: 1             # ... one gradient step
+    train_freq: 1                 # every step of the 2 envs (2 transitions) ...
+    gradient_steps: 1             # ... one gradient step (4 transitions per step learnt too slowly)
   eval_freq: 25000
   eval_episodes: 6
   checkpoint_freq: 25000
 
 StraightCorridor:
-  total_timesteps: 60000
+  total_timesteps: 100000
+
+StraightCorridor+LTurn:
+  total_timesteps: 300000

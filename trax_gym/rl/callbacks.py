@@ -119,18 +119,21 @@ class Curriculum(BaseCallback):
         return True
 
 
-def training_callbacks(config: TrainConfig, run_dir: Path, eval_env, *, progress: bool):
-    """The callbacks of a run (see trax_gym.rl.train)."""
+def training_callbacks(
+    config: TrainConfig, run_dir: Path, eval_env, *, progress: bool
+) -> tuple[CallbackList, Checkpoint]:
+    """The callbacks of a run (see trax_gym.rl.train), and its checkpoint writer."""
     from trax_gym.rl.train import LADDER
 
     ladder = config.target == (LADDER,)
+    checkpoint = Checkpoint(
+        run_dir / "checkpoints",
+        config.checkpoint_freq,
+        replay=config.algo == "sac",
+        curriculum=ladder,
+    )
     cbs: list[BaseCallback] = [
-        Checkpoint(
-            run_dir / "checkpoints",
-            config.checkpoint_freq,
-            replay=config.algo == "sac",
-            curriculum=ladder,
-        ),
+        checkpoint,
         EvalCallback(
             eval_env,
             n_eval_episodes=config.eval_episodes,
@@ -145,4 +148,4 @@ def training_callbacks(config: TrainConfig, run_dir: Path, eval_env, *, progress
         cbs.append(Curriculum(config.curriculum.threshold, config.curriculum.episodes))
     if progress:
         cbs.append(ProgressBar(config.total_timesteps))
-    return CallbackList(cbs)
+    return CallbackList(cbs), checkpoint

@@ -34,6 +34,19 @@ def add_train_parser(sub) -> None:
 
 def run_train(args: argparse.Namespace) -> int:
     try:
+        return _run_train(args)
+    except KeyboardInterrupt as exc:
+        from trax_gym.rl.train import Interrupted
+
+        if isinstance(exc, Interrupted):
+            print(f"\n{exc}; continue with: trax-gym train --resume --out {exc.run_dir}")
+        else:
+            print("\ninterrupted before training started")
+        return 130
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    try:
         from trax_gym.rl.train import LADDER, resolve_config, train
     except ImportError as exc:
         raise SystemExit(

@@ -38,6 +38,14 @@ ALGOS = ("ppo", "sac")
 LADDER = "ladder"
 
 
+class Interrupted(KeyboardInterrupt):
+    """Training was interrupted (Ctrl-C) after a checkpoint of the current step was saved."""
+
+    def __init__(self, run_dir: Path, steps: int):
+        super().__init__(f"interrupted at step {steps}; checkpoint saved in {run_dir}")
+        self.run_dir, self.steps = run_dir, steps
+
+
 @dataclass(frozen=True)
 class Curriculum:
     """Ladder curriculum: open the next level when the success rate of the last ``episodes``
@@ -296,7 +304,7 @@ def train(
     remaining = config.total_timesteps - done
     started = time.perf_counter()
     if remaining > 0:
-        cbs = callbacks.training_callbacks(config, run_dir, eval_env, progress=progress)
+        cbs, saver = callbacks.training_callbacks(config, run_dir, eval_env, progress=progress)
         try:
             model.learn(
                 remaining,
@@ -304,6 +312,9 @@ def train(
                 reset_num_timesteps=checkpoint is None,
                 tb_log_name=config.algo,
             )
+        except KeyboardInterrupt:
+            saver.save()  # Ctrl-C: keep every step so far; --resume continues from here
+            raise Interrupted(run_dir, int(model.num_timesteps)) from None
         finally:
             record["wall_seconds"] = round(
                 float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
