@@ -191,3 +191,60 @@ def no_leaked_threads():
             return
         time.sleep(0.01)
     pytest.fail(f"threads left running: {extra}")
+
+
+class SimStandIn(Chair):
+    """The simulator behind an actuator interface, standing in for a PlayerChair in env tests.
+
+    Stamps ``last_update`` (server time = simulated time, receipt time on ``clock``) at each
+    reset/advance except for devices in ``frozen``; ``faults[n]`` is raised by the n-th advance;
+    ``wire`` records every command that went out, as FakeActuator's.
+    """
+
+    def __init__(self, scenario, clock):
+        self.sim = SimChair(scenario.grid, scenario.profile, start_pose=scenario.start)
+        self.profile, self.clock = scenario.profile, clock
+        self.wire: list[tuple[str, tuple[float, float] | None]] = []
+        self.last_update: dict[str, tuple[float, float]] = {}
+        self.frozen: set[str] = set()
+        self.faults: dict[int, BaseException] = {}
+        self.advances = 0
+        self.closed = 0
+        self._held = (0.0, 0.0)
+
+    @property
+    def control_period(self) -> float:
+        return self.sim.control_period
+
+    def _stamp(self, frame: SensorFrame) -> SensorFrame:
+        for device in ("position2d", "laser"):
+            if device not in self.frozen or device not in self.last_update:
+                self.last_update[device] = (frame.time, self.clock())
+        return frame
+
+    def reset(self, *, seed=None, pose=None) -> SensorFrame:
+        self._held = (0.0, 0.0)
+        return self._stamp(self.sim.reset(seed=seed, pose=pose))
+
+    def apply_controls(self, u1, u2) -> None:
+        self._held = validate_controls(u1, u2)
+
+    def advance(self) -> SensorFrame:
+        self.advances += 1
+        self.wire.append(("advance", self._held))
+        if self.advances in self.faults:
+            raise self.faults[self.advances]
+        self.sim.apply_controls(*self._held)
+        return self._stamp(self.sim.advance())
+
+    def send_command(self, u1, u2) -> None:
+        self.wire.append(("command", validate_controls(u1, u2)))
+
+    def send_neutral(self) -> None:
+        self.wire.append(("neutral", None))
+
+    def close(self) -> None:
+        self.closed += 1
+
+    def sent(self):
+        return [c for _, c in self.wire]

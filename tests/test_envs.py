@@ -18,8 +18,10 @@ from trax_gym.resources import data_dir
 from trax_gym.scenarios import load_scenario
 from trax_gym.vehicle import load_profile
 
-IDS = [
-    env_id for env_id in gym.registry if env_id.startswith("trax_gym/") and "Scenario" not in env_id
+IDS = [  # the simulated envs (Hardware-v0 needs a chair: tests/test_hardware_env.py)
+    env_id
+    for env_id in gym.registry
+    if env_id.startswith("trax_gym/") and not env_id.endswith(("/Scenario-v0", "/Hardware-v0"))
 ]
 
 

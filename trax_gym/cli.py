@@ -5,6 +5,8 @@
     trax-gym scenarios
     trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario FILE ...]
                        [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
+    trax-gym drive --backend player://HOST:PORT --scenario NAME|FILE --log FILE
+                   [--agent base-trajectory] [--arm-prompt | --yes] [--max-seconds S]
 
 ``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
 with a small heading controller on odometry (the steering set through the inverse steering
@@ -138,12 +140,16 @@ def main(argv: list[str] | None = None) -> int:
         help="output folder (default: results/<date-time>)",
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    from trax_gym.hardware.cli import add_drive_parser
+
+    add_drive_parser(sub)
     args = parser.parse_args(argv)
     from trax_gym.benchmark.runner import main as _benchmark
 
     commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
+    handler = getattr(args, "handler", None) or commands[args.command]
     try:
-        return commands[args.command](args)
+        return handler(args)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"trax-gym: error: {exc}", file=sys.stderr)
         return 2

@@ -7,6 +7,8 @@ takes any scenario file::
     gymnasium.make("trax_gym/Scenario-v0", scenario="my_floor.yaml", max_episode_steps=1200)
 
 or, with the file's own time limit, ``trax_gym.envs.make_scenario("my_floor.yaml")``.
+``trax_gym/Hardware-v0`` (nondeterministic) drives the real chair over Player:
+:func:`trax_gym.hardware.env.make_hardware_env`.
 """
 
 from __future__ import annotations
@@ -70,6 +72,12 @@ def register_envs() -> None:
             )
     if f"{NAMESPACE}/Scenario-v0" not in gym.registry:
         gym.register(f"{NAMESPACE}/Scenario-v0", entry_point=ENTRY_POINT)
+    if f"{NAMESPACE}/Hardware-v0" not in gym.registry:  # the real chair: trax_gym.hardware.env
+        gym.register(
+            f"{NAMESPACE}/Hardware-v0",
+            entry_point="trax_gym.hardware.env:make_hardware_env",
+            nondeterministic=True,
+        )
 
 
 def make_scenario(path: str | Path, **kwargs) -> gym.Env:
