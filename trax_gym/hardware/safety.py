@@ -228,6 +228,8 @@ class SafeChair(Chair):
         self._events: collections.deque[str] = collections.deque()
         self.neutral_sent = 0
         """How many neutral commands SafeChair sent (tests and reports)."""
+        self.neutral_attempts = 0
+        """How many times SafeChair tried to send neutral (successfully or not)."""
 
     # -- state -----------------------------------------------------------------------------------
 
@@ -435,6 +437,7 @@ class SafeChair(Chair):
 
     def _send_neutral(self) -> None:
         """Send the calibrated neutral; fall back on the inner chair's own; never raises."""
+        self.neutral_attempts += 1
         try:
             self.chair.send_command(*self.limits.neutral)  # type: ignore[attr-defined]
             self.neutral_sent += 1

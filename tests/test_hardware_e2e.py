@@ -1,0 +1,129 @@
+"""End to end on loopback: the hardware env and ``trax-gym drive`` against the simulator's Player
+server (started and stopped here on an ephemeral port), with faults."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from hardware_doubles import no_leaked_threads
+
+from trax_gym.chair.drive_log import read_drive_log
+from trax_gym.hardware.cli import drive
+from trax_gym.hardware.env import make_hardware_env
+from trax_gym.hardware.safety import SafetyStop
+
+player_client = pytest.importorskip("trax_gym.hardware.player.client")
+player_server = pytest.importorskip("trax_gym.hardware.player.server")
+PlayerError = player_client.PlayerError
+PlayerServer = player_server.PlayerServer
+
+pytestmark = pytest.mark.usefixtures(no_leaked_threads.__name__)
+SCENARIO = "DoorToCorridor"
+FAST = {"sleep": lambda dt: None, "timeout": 10.0}
+"""Lockstep as fast as the agent goes: the real clock (PlayerChair stamps its data with
+time.monotonic), no sleeping between deadlines; a generous link timeout for a loaded machine."""
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    """Compile the simulator's kernels here, not in the server thread while a client waits."""
+    from trax_gym.chair import SimChair
+    from trax_gym.envs.trax_env import resolve_scenario
+
+    s = resolve_scenario(SCENARIO)
+    chair = SimChair(s.grid, s.profile, start_pose=s.start)
+    chair.reset(seed=0)
+    chair.step(0.15, 0.0)
+
+
+@pytest.fixture
+def server(request, compiled):
+    generation = getattr(request, "param", 3)
+    srv = PlayerServer(SCENARIO, port=0, generation=generation, clock="lockstep", seed=0)
+    srv.start()
+    yield srv
+    srv.stop()
+
+
+def quiet(_text):
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("server", [2, 3], indirect=True)
+def test_drive_door_to_corridor_over_player_to_success(server, tmp_path):
+    log = tmp_path / "door.jsonl"
+    result = drive(f"player://127.0.0.1:{server.port}", SCENARIO, log, yes=True, say=quiet, **FAST)
+    assert result.outcome == "success" and result.exit_code == 0, result
+    path = server.scenario.path
+    assert path.reached_goal(server.truth().pose[:2], path.n_segments - 1)  # truly there
+    drive_log = read_drive_log(log)
+    assert len(drive_log) == result.steps + 1 and not drive_log.truncated
+    assert server.controls == (0.0, 0.0)  # left at neutral
+
+
+def test_server_disappears_mid_drive(server, tmp_path):
+    log = tmp_path / "gone.jsonl"
+
+    def pull_the_plug():
+        deadline = time.monotonic() + 60
+        while server.commands_received < 20 and time.monotonic() < deadline:
+            time.sleep(0.001)
+        server.stop()
+
+    plug = threading.Thread(target=pull_the_plug)
+    plug.start()
+    lines: list[str] = []
+    try:
+        result = drive(
+            f"player://127.0.0.1:{server.port}", SCENARIO, log, yes=True, say=lines.append, **FAST
+        )
+    finally:
+        plug.join()
+    assert result.outcome == "link error" and result.exit_code == 4
+    assert "Player" in result.error or "server" in result.error
+    drive_log = read_drive_log(log)  # intact: every record written before the link died
+    assert 15 <= len(drive_log) <= result.steps + 1
+    texts = [t for _, t in drive_log.events]
+    assert any("stopped on PlayerError" in t for t in texts), texts
+    assert texts[-1].startswith("closed")
+    assert any("left at neutral" in line for line in lines)
+
+
+def test_neutral_is_attempted_when_the_link_dies(server, tmp_path):
+    env = make_hardware_env(
+        SCENARIO, f"player://127.0.0.1:{server.port}", log=tmp_path / "l", **FAST
+    )
+    env.reset(seed=0)
+    env.arm()
+    for _ in range(5):
+        env.step(np.array([0.15, 0.0], dtype=np.float32))
+    server.stop()
+    attempts = env.safety.neutral_attempts
+    with pytest.raises(PlayerError):
+        for _ in range(5):
+            env.step(np.array([0.15, 0.0], dtype=np.float32))
+    assert env.safety.neutral_attempts > attempts and not env.safety.armed
+    env.close()
+    assert read_drive_log(tmp_path / "l").events[-1][1].startswith("closed")
+
+
+def test_stale_laser_from_the_server_stops(server, tmp_path):
+    env = make_hardware_env(SCENARIO, f"player://127.0.0.1:{server.port}", **FAST)
+    env.reset(seed=0)
+    env.arm()
+    for _ in range(5):
+        env.step(np.array([0.15, 0.0], dtype=np.float32))
+    server.faults.publish_laser = False
+    with pytest.raises(SafetyStop, match="stale laser") as err:
+        for _ in range(10):
+            env.step(np.array([0.15, 0.0], dtype=np.float32))
+    assert err.value.device == "laser" and err.value.age > 0.3
+    deadline = time.monotonic() + 5
+    while server.controls != (0.0, 0.0) and time.monotonic() < deadline:
+        time.sleep(0.005)  # the server reads commands in its own thread
+    assert server.controls == (0.0, 0.0) and env.safety.neutral_sent  # stopped before close
+    env.close()
