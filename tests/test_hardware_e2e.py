@@ -3,6 +3,7 @@ server (started and stopped here on an ephemeral port), with faults."""
 
 from __future__ import annotations
 
+import socket
 import threading
 import time
 
@@ -11,6 +12,7 @@ import pytest
 from hardware_doubles import no_leaked_threads
 
 from trax_gym.chair.drive_log import read_drive_log
+from trax_gym.cli import main
 from trax_gym.hardware.cli import drive
 from trax_gym.hardware.env import make_hardware_env
 from trax_gym.hardware.safety import SafetyStop
@@ -127,3 +129,13 @@ def test_stale_laser_from_the_server_stops(server, tmp_path):
         time.sleep(0.005)  # the server reads commands in its own thread
     assert server.controls == (0.0, 0.0) and env.safety.neutral_sent  # stopped before close
     env.close()
+
+
+def test_cli_drive_without_a_server_is_a_clear_error(tmp_path, capsys):
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    args = ["drive", "--backend", f"player://127.0.0.1:{port}", "--scenario", SCENARIO]
+    code = main([*args, "--log", str(tmp_path / "x.jsonl"), "--yes", "--timeout", "0.5"])
+    err = capsys.readouterr().err
+    assert code == 4 and "cannot connect to the Player server" in err

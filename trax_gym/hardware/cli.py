@@ -209,6 +209,9 @@ def run_drive(args: argparse.Namespace) -> int:
         )
     except KeyboardInterrupt:
         return 130
+    except ConnectionError as exc:  # before the drive began: nothing was armed
+        print(f"trax-gym drive: error: {exc}", file=sys.stderr)
+        return 4
     finally:
         signal.signal(signal.SIGTERM, previous)
     return result.exit_code
