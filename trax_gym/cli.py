@@ -5,6 +5,8 @@
     trax-gym scenarios
     trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario FILE ...]
                        [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
+    trax-gym player-server --scenario NAME|FILE [--port 6665] [--generation 2|3]
+                           [--clock realtime|lockstep] [--seed 0]
     trax-gym drive --backend player://HOST:PORT --scenario NAME|FILE --log FILE
                    [--agent base-trajectory] [--arm-prompt | --yes] [--max-seconds S]
 
@@ -141,15 +143,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
     from trax_gym.hardware.cli import add_drive_parser
+    from trax_gym.hardware.player.cli import add_player_server_parser
+    from trax_gym.rl.cli import add_train_parser
 
+    add_train_parser(sub)
+    add_player_server_parser(sub)
     add_drive_parser(sub)
     args = parser.parse_args(argv)
     from trax_gym.benchmark.runner import main as _benchmark
 
     commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
-    handler = getattr(args, "handler", None) or commands[args.command]
     try:
-        return handler(args)
+        return commands[args.command](args) if args.command in commands else args.handler(args)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:
         print(f"trax-gym: error: {exc}", file=sys.stderr)
         return 2
