@@ -7,6 +7,8 @@
                        [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
     trax-gym player-server --scenario NAME|FILE [--port 6665] [--generation 2|3]
                            [--clock realtime|lockstep] [--seed 0]
+    trax-gym drive --backend player://HOST:PORT --scenario NAME|FILE --log FILE
+                   [--agent base-trajectory] [--arm-prompt | --yes] [--max-seconds S]
 
 ``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
 with a small heading controller on odometry (the steering set through the inverse steering
@@ -140,11 +142,13 @@ def main(argv: list[str] | None = None) -> int:
         help="output folder (default: results/<date-time>)",
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    from trax_gym.hardware.cli import add_drive_parser
     from trax_gym.hardware.player.cli import add_player_server_parser
     from trax_gym.rl.cli import add_train_parser
 
     add_train_parser(sub)
     add_player_server_parser(sub)
+    add_drive_parser(sub)
     args = parser.parse_args(argv)
     from trax_gym.benchmark.runner import main as _benchmark
 
