@@ -3,12 +3,16 @@
     trax-gym demo [--profile trax] [--seconds 40] [--seed 0]
     trax-gym show SCENARIO [--out FILE.png] [--seed 0] [--steps 0]
     trax-gym scenarios
+    trax-gym calibration-drives --profile P --out DIR [--seed N]
+    trax-gym calibrate LOG... --profile P --out calibrated.yaml [--plots DIR]
+    trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
     trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario FILE ...]
                        [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
 
 ``demo`` drives the simulated chair down the shipped straight corridor, holding the centre line
 with a small heading controller on odometry (the steering set through the inverse steering
 model), and reports what happened: distance, speed, odometry error against the truth, contacts.
+The calibration commands (thesis §3–§4) live in :mod:`trax_gym.calibration.cli`.
 """
 
 from __future__ import annotations
@@ -138,10 +142,15 @@ def main(argv: list[str] | None = None) -> int:
         help="output folder (default: results/<date-time>)",
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
+    from trax_gym.calibration.cli import COMMANDS as _calibration
+    from trax_gym.calibration.cli import add_commands as _add_calibration
+
+    _add_calibration(sub)
     args = parser.parse_args(argv)
     from trax_gym.benchmark.runner import main as _benchmark
 
     commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
+    commands.update(_calibration)
     try:
         return commands[args.command](args)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:

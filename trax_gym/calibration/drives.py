@@ -157,6 +157,7 @@ def circle_drive(
     direction: int,
     laps: int = 2,
     u1: float = 0.15,
+    purpose: str = "fit",
     seed: int | None = None,
     start_pose=None,
 ) -> DriveResult:
@@ -165,12 +166,19 @@ def circle_drive(
     Feedback rule on the guide pose (the person steering along the marked circle): curvature
     κ = s/R − k_l l − k_θ e_θ − k_i ∫ l ds with l the offset to the left of the circle, e_θ the
     heading error to its tangent; φ = arctan(L κ) through the inverse steering model.
+    ``purpose``: ``fit`` (for (3.3)) or ``validation`` (the second pair of laps of §3.2.4).
     """
     if direction not in (1, -1):
         raise ValueError(
             f"direction must be +1 (counter-clockwise) or -1 (clockwise), got {direction}"
         )
     s, L = direction, profile.geometry.wheelbase
+    lock = profile.steering.phi_left_max if s > 0 else -profile.steering.phi_right_max
+    if math.atan(L / radius) > 0.85 * lock:
+        raise ValueError(
+            f"a circle of radius {radius} m needs φ = {math.atan(L / radius):.3f} rad, too close "
+            f"to this chair's full lock of {lock:.3f} rad to be followed: mark a larger circle"
+        )
     k_l, k_th, k_i = 1.0, 2.0, 1.0
     meta = {
         "radius": radius,
@@ -178,6 +186,7 @@ def circle_drive(
         "direction": "ccw" if s > 0 else "cw",
         "laps": laps,
         "u1": u1,
+        "purpose": purpose,
     }
     with _logged(chair, path, profile, "circle", meta) as c:
         frame = c.reset(seed=seed, pose=start_pose)
@@ -390,7 +399,8 @@ def run_calibration_drives(
 ) -> list[Path]:
     """Run the drives in the simulator with ``profile`` and write their logs under ``out``.
 
-    ``which`` picks the groups: ``calibration`` (wall, circles CW and CCW — §3), ``identification``
+    ``which`` picks the groups: ``calibration`` (wall, circles CW and CCW for the fit and again for
+    the validation — §3), ``identification``
     (speed sweeps, acceleration steps, steering sweeps at u1 = 0.15 and 0.10 — §4),
     ``validation`` (the 64 m loop and random held-out drives). Each drive draws its own seed from
     ``seed``. Returns the log paths.
@@ -405,8 +415,10 @@ def run_calibration_drives(
         jobs.append(
             ("wall.jsonl", lambda s: _sim(wall, profile, out / "wall.jsonl", s, wall_drive))
         )
-        for name, direction in (("circle_ccw.jsonl", 1), ("circle_cw.jsonl", -1)):
-            jobs.append((name, _circle_job(circle, profile, out / name, direction)))
+        for purpose, tag in (("fit", ""), ("validation", "_check")):
+            for direction, turn in ((1, "ccw"), (-1, "cw")):
+                name = f"circle_{turn}{tag}.jsonl"
+                jobs.append((name, _circle_job(circle, profile, out / name, direction, purpose)))
     if "identification" in which:
         field = rooms.open_field()
         for i in range(speed_sweeps):
@@ -447,7 +459,9 @@ def _job(room, profile, path, drive, **kw) -> Callable[[int], DriveResult]:
     return lambda s: _sim(room, profile, path, s, drive, **kw)
 
 
-def _circle_job(room: rooms.Room, profile, path, direction: int) -> Callable[[int], DriveResult]:
+def _circle_job(
+    room: rooms.Room, profile, path, direction: int, purpose: str
+) -> Callable[[int], DriveResult]:
     def run(seed: int) -> DriveResult:
         cx, cy, r = room.marks["centre_x"], room.marks["centre_y"], room.marks["radius"]
         start = (cx + r, cy, direction * 0.5 * math.pi)
@@ -460,6 +474,7 @@ def _circle_job(room: rooms.Room, profile, path, direction: int) -> Callable[[in
             centre=(cx, cy),
             radius=r,
             direction=direction,
+            purpose=purpose,
             seed=seed,
         )
 

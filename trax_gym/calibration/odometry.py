@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -48,9 +49,12 @@ from trax_gym.vehicle.profile import VehicleProfile
 
 RADII_TOLERANCE = 5e-4
 """Relative error of the radii's ratio below which the twist calls the radii right [-]: a 0.05 %
-mismatch twists the 1.5 m circle by 0.008 rad per lap, ten times what the scan match resolves."""
+mismatch twists the 2 m circle by 0.011 rad per lap, ten times what the scan match resolves."""
 TRACK_TOLERANCE = 2.5e-3
 """Relative wheel-base error below which the twist calls it right [-] (0.016 rad per lap)."""
+TRACK_AGREEMENT = 0.01
+"""Largest relative difference of the CW and CCW wheel-base estimates after the radii's
+refinement [-]; more means the chair was not on the circle (e.g. it could not steer that tight)."""
 
 
 class CalibrationError(ValueError):
@@ -361,6 +365,11 @@ class Calibration:
     diagnosis_before: Diagnosis
     diagnosis_after: Diagnosis
     profile: VehicleProfile
+    validated_on: tuple[Path, ...]
+    """The circle logs the twists were measured on."""
+    independent: bool
+    """Whether those were separate validation laps (``purpose: validation``); if not, the twists
+    after the calibration re-use the fitted laps and only check the radii's ratio."""
 
 
 def split_logs(logs: Sequence[DriveLog]) -> dict[str, list[DriveLog]]:
@@ -380,9 +389,14 @@ def calibrate(
     straight drive resolves only to a few 0.01 %), move the radii apart by it, keeping their mean
     from (3.2), and fit B again — the thesis's validation loop (§3.2.4) closed by the measured
     twist instead of another drive at the wall.
+
+    The twists before and after are measured on the validation laps (circle logs with
+    ``purpose: validation``, driven once more as §3.2.4 asks) where there are any.
     """
     kinds = split_logs(logs)
-    walls, circles = kinds.get("wall", []), kinds.get("circle", [])
+    walls, all_circles = kinds.get("wall", []), kinds.get("circle", [])
+    circles = [c for c in all_circles if c.header.meta.get("purpose", "fit") != "validation"]
+    checks = [c for c in all_circles if c.header.meta.get("purpose") == "validation"] or circles
     names = ", ".join(str(log.path) for log in logs) or "(no logs)"
     if not walls or not circles:
         missing = [k for k, v in (("wall", walls), ("circle", circles)) if not v]
@@ -404,7 +418,16 @@ def calibrate(
         after = OdometryParameters(r_r, r_l, track.track, before.rad_per_count)
         tw_after = tuple(measure_twist(c, after, profile) for c in circles)
         diag_after = diagnose(tw_after, radius, after.track)
-    tw_before = tuple(measure_twist(c, before, profile) for c in circles)
+    values = [b for _, b in track.per_log]
+    if max(values) - min(values) > TRACK_AGREEMENT * track.track:
+        raise CalibrationError(
+            f"{', '.join(str(c.path) for c in circles)}: the laps disagree on the wheel base "
+            f"({', '.join(f'{d} {b:.4f} m' for d, b in track.per_log)}): the chair did not stay on "
+            "the circle (too tight for its steering?) — drive the laps again"
+        )
+    tw_before = tuple(measure_twist(c, before, profile) for c in checks)
+    tw_after = tuple(measure_twist(c, after, profile) for c in checks)
+    diag_after = diagnose(tw_after, _meta_number(checks[0], "radius"), after.track)
     return Calibration(
         radii=radii,
         refined_radii=refined,
@@ -413,14 +436,16 @@ def calibrate(
         after=after,
         twists_before=tw_before,
         twists_after=tw_after,
-        diagnosis_before=diagnose(tw_before, radius, before.track),
+        diagnosis_before=diagnose(tw_before, _meta_number(checks[0], "radius"), before.track),
         diagnosis_after=diag_after,
         profile=calibrated_profile(profile, after.radius_right, after.radius_left, after.track),
+        validated_on=tuple(c.path for c in checks),
+        independent=checks is not circles,
     )
 
 
 def laser_map(
-    log: DriveLog, poses: np.ndarray, profile: VehicleProfile, rows: np.ndarray
+    log: DriveLog, poses: np.ndarray, profile: VehicleProfile, rows: Sequence[int] | np.ndarray
 ) -> np.ndarray:
     """Laser returns of frames ``rows`` in the coordinates of ``poses`` [N, 3] → points [k, 2]."""
     assert log.ranges is not None

@@ -6,7 +6,8 @@ geometry the operator would mark on the floor (the circle's centre and radius):
 - :func:`wall_room`: a 10 m × 4 m hall; the chair starts 1.5 m from the west wall facing the east
   wall, whose distance the laser measures (§3.2.1).
 - :func:`circle_room`: a 7 m × 7 m room with a pillar and a cabinet (so the laser map has
-  features to show a twist, §3.2.4) and a circle of 1.5 m radius marked around its centre (§3.2.3).
+  features to show a twist, §3.2.4) and a circle of 2 m radius marked around its centre (§3.2.3):
+  wide enough for a chair whose full lock is well below the nominal 0.55–0.60 rad.
 - :func:`loop_hall`: a 16 m × 10 m hall holding a 12 m × 6 m rounded-rectangle route of about
   32.6 m per lap, two laps ≈ 65 m (the 64 m loop of §3.2.5).
 - :func:`open_field`: 160 m × 160 m of free floor for the speed and steering sweeps, which run up to
@@ -56,7 +57,7 @@ def wall_room(resolution: float = 0.05) -> Room:
     )
 
 
-def circle_room(radius: float = 1.5, resolution: float = 0.05) -> Room:
+def circle_room(radius: float = 2.0, resolution: float = 0.05) -> Room:
     """7 m × 7 m with a pillar and a cabinet; a circle of ``radius`` [m] marked at (3.5, 3.5)."""
     occ = _walled(7.0, 7.0, resolution)
     _box(occ, resolution, 0.05, 1.0, 5.9, 6.95)  # cabinet in the north-west corner
