@@ -66,7 +66,7 @@ def plot_twist(
     fig.suptitle("Laser points in odometry coordinates over the laps (thesis §3.2.4)", fontsize=10)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, dpi=80)
+    fig.savefig(path, dpi=72)
     plt.close(fig)
     return path
 
@@ -74,7 +74,7 @@ def plot_twist(
 def _draw_laps(ax: Any, log: DriveLog, params: OdometryParameters, profile: VehicleProfile) -> None:
     i, j = laps_rows(log)
     poses = odometry_poses(log, params)
-    step = max(1, (j - i) // 120)
+    step = max(1, (j - i) // 80)
     rows = np.arange(i, j + 1, step)
     per_scan = [laser_map(log, poses, profile, [int(k)]) for k in rows]
     pts = np.concatenate(per_scan)
@@ -139,7 +139,7 @@ def plot_acceleration(path: str | Path, ident: Identification) -> Path:
         ax.plot(t, fit, "-", color=line.get_color(), lw=1, label=f"u1={f.u1:.2f}: {f.kind}, {desc}")
     ax.set_xlabel("time since the step [s]")
     ax.set_ylabel("V [m/s]")
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="center right")
     ax.set_title("Acceleration phase (thesis §4.2.2)", fontsize=9)
     fig.tight_layout()
     path = Path(path)
