@@ -53,11 +53,11 @@ from trax_gym.vehicle.profile import VehicleProfile
 Guide = Callable[[], np.ndarray]
 """Returns the chair's true pose (x, y, θ) in the room's frame (see the module docstring)."""
 
-SPEED_LEVELS = (
+SPEED_LEVELS: tuple[float, ...] = (
     0.06,
     0.08,
     0.09,
-    *np.round(np.arange(0.10, 0.225, 0.01), 2),
+    *(round(0.10 + 0.01 * i, 2) for i in range(13)),
     0.24,
     0.26,
     0.27,
