@@ -139,3 +139,47 @@ def test_cli_drive_without_a_server_is_a_clear_error(tmp_path, capsys):
     code = main([*args, "--log", str(tmp_path / "x.jsonl"), "--yes", "--timeout", "0.5"])
     err = capsys.readouterr().err
     assert code == 4 and "cannot connect to the Player server" in err
+
+
+@pytest.mark.slow
+def test_the_drive_command_against_the_player_server_command(tmp_path):
+    """The two commands as a user runs them, each its own process: real-time pacing (~30 s)."""
+    import signal
+    import subprocess
+    import sys
+
+    cli = [sys.executable, "-m", "trax_gym.cli"]
+    server = subprocess.Popen(
+        [*cli, "player-server", "--scenario", SCENARIO, "--port", "0", "--clock", "lockstep"],
+        stdout=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        assert server.stdout is not None
+        banner = server.stdout.readline()  # "... DoorToCorridor on 127.0.0.1:PORT, ..."
+        port = int(banner.split("127.0.0.1:")[1].split(",")[0])
+        log = tmp_path / "drive.jsonl"
+        backend = f"player://127.0.0.1:{port}"
+        args = ["--backend", backend, "--scenario", SCENARIO, "--log", str(log), "--yes"]
+        done = subprocess.run(
+            [*cli, "drive", *args, "--timeout", "10"],
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
+        assert done.returncode == 0, done.stdout + done.stderr
+        drive_log = read_drive_log(log)
+        assert not drive_log.truncated and len(drive_log) > 100
+        assert any(t.startswith("closed") for _, t in drive_log.events)
+    finally:
+        server.send_signal(signal.SIGINT)
+        try:
+            server.wait(timeout=20)
+        finally:
+            if server.poll() is None:
+                server.kill()
+                server.wait()
+            if server.stdout is not None:
+                server.stdout.close()
+    assert server.returncode == 0

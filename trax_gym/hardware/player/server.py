@@ -187,6 +187,11 @@ class PlayerServer:
         self.faults = ServerFaults()
         s = self.scenario
         self.sim = SimChair(s.grid, s.profile, start_pose=s.start)
+        # One period now compiles the simulator's kernels before any client waits on them (a
+        # fresh install compiles for seconds, longer than a client's link timeout); the reset
+        # below starts the served drive from scratch.
+        self.sim.reset(seed=seed)
+        self.sim.step(0.0, 0.0)
         self._seed = seed
         self._reset_sim(seed, None)
         self._listener: socket.socket | None = None
