@@ -252,3 +252,37 @@ def test_the_raw_variant_is_traxenvs_own_observation_flattened():
     np.testing.assert_array_equal(x[:181], raw["laser"])
     np.testing.assert_array_equal(x[181:185], raw["path"])
     np.testing.assert_array_equal(x[185:188], raw["pose"])
+
+
+def test_the_curriculum_callback_opens_levels_as_episodes_succeed_and_a_resume_keeps_them(
+    tmp_path, monkeypatch
+):
+    """With a threshold of 0, every finished episode on the newest level opens the next one."""
+    from trax_gym.rl.train import Curriculum
+
+    config = small_config(
+        target=("ladder",),
+        total_timesteps=2048,
+        n_envs=2,
+        checkpoint_freq=1024,
+        curriculum=Curriculum(threshold=0.0, episodes=1, top=5),
+    )
+    run = train(tmp_path / "run", config, progress=False)
+    steps, checkpoint = latest_checkpoint(run)
+    level = yaml.safe_load(checkpoint.with_suffix(".state.yaml").read_text())["level"]
+    assert 1 <= level <= 5
+    record = yaml.safe_load((run / "run.yaml").read_text())
+    record["config"]["total_timesteps"] = steps + 256
+    (run / "run.yaml").write_text(yaml.safe_dump(record))
+    from trax_gym.rl import train as train_module
+
+    made = []
+    original = train_module.make_vec_env
+
+    def spy(*args, **kwargs):
+        made.append(original(*args, **kwargs))
+        return made[-1]
+
+    monkeypatch.setattr(train_module, "make_vec_env", spy)
+    train(run, resume=True, progress=False)
+    assert made[0].get_attr("level")[0] >= level  # resumed at the saved level, not at 0
