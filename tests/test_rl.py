@@ -286,3 +286,11 @@ def test_the_curriculum_callback_opens_levels_as_episodes_succeed_and_a_resume_k
     monkeypatch.setattr(train_module, "make_vec_env", spy)
     train(run, resume=True, progress=False)
     assert made[0].get_attr("level")[0] >= level  # resumed at the saved level, not at 0
+
+
+def test_an_unknown_scenario_is_refused_before_a_run_folder_exists(tmp_path):
+    with pytest.raises(ValueError, match="unknown scenario 'Nope'; shipped: ChairsInCorridor"):
+        train(tmp_path / "run", small_config(target=("Nope",)))
+    with pytest.raises(ValueError, match="scenario file 'missing.yaml' does not exist"):
+        train(tmp_path / "run", small_config(target=("missing.yaml",)))
+    assert not (tmp_path / "run").exists()

@@ -1,4 +1,4 @@
-"""The ``trax-gym`` command.
+"""trax-gym: simulate, benchmark, train, calibrate and drive the Trax UGV.
 
     trax-gym demo [--profile trax] [--seconds 40] [--seed 0]
     trax-gym show SCENARIO [--out FILE.png] [--seed 0] [--steps 0]
@@ -8,6 +8,8 @@
     trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
     trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario FILE ...]
                        [--agents a,b] [--seeds 3] [--workers 2] [--out DIR] [--resume]
+    trax-gym train --algo ppo|sac --scenario NAME ... | --ladder [--steps N] [--out DIR]
+                   [--resume]
     trax-gym player-server --scenario NAME|FILE [--port 6665] [--generation 2|3]
                            [--clock realtime|lockstep] [--seed 0]
     trax-gym drive --backend player://HOST:PORT --scenario NAME|FILE --log FILE

@@ -13,6 +13,7 @@ scenario mixes, and the difficulty ladder as a curriculum.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -35,6 +36,23 @@ def make_trax_env(scenario: str) -> gym.Env:
     import trax_gym  # noqa: F401 - registers the ids
 
     return gym.make(f"trax_gym/{scenario}-v0")
+
+
+def check_scenarios(names) -> None:
+    """Raise ValueError naming any scenario that is neither registered nor an existing file."""
+    import trax_gym  # noqa: F401 - registers the ids
+
+    for name in names:
+        if name.endswith((".yaml", ".yml")):
+            if not Path(name).is_file():
+                raise ValueError(f"scenario file {name!r} does not exist")
+        elif f"trax_gym/{name}-v0" not in gym.registry:
+            from trax_gym.envs.registry import shipped_scenarios
+
+            known = ", ".join(sorted(shipped_scenarios()))
+            raise ValueError(
+                f"unknown scenario {name!r}; shipped: {known}, Ladder00…Ladder59, or a YAML file"
+            )
 
 
 def to_chair_action(action, low: np.ndarray, high: np.ndarray) -> np.ndarray:

@@ -268,6 +268,10 @@ def train(
     else:
         if config is None:
             raise ValueError("a new run needs a configuration")
+        from trax_gym.rl.envs import check_scenarios
+
+        ladder = config.target == (LADDER,)
+        check_scenarios([*([] if ladder else config.target), *config.evaluation()])
         if run_file.exists():
             raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
         run_dir.mkdir(parents=True, exist_ok=True)

@@ -15,9 +15,13 @@ fields ("raw"). A calibrated mapping (u1 → m/s, u2 → rad) is a YAML mapping 
 
     mode: car
     u1_scale: 1.9      # [m/s per unit u1]
-    u1_offset: -0.19   # [m/s]
+    u1_offset: 0.0     # [m/s]
     u2_scale: 4.0      # [rad per unit u2]
     u2_offset: 0.0     # [rad]
+
+Keep ``u1_offset`` at 0: a negative one (say, to mimic the speed model's dead zone below
+u1 = 0.10) would send every u1 = 0 — every disarmed period — as reversing, and the hardware env
+refuses such an encoding (:func:`trax_gym.hardware.env.check_encoding`).
 
 The neutral command (:meth:`CommandEncoding.neutral`) is the wire's zero — zero speed, straight
 ahead — whatever the offsets: a stop must never depend on a calibration.
