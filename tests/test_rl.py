@@ -291,6 +291,6 @@ def test_the_curriculum_callback_opens_levels_as_episodes_succeed_and_a_resume_k
 def test_an_unknown_scenario_is_refused_before_a_run_folder_exists(tmp_path):
     with pytest.raises(ValueError, match="unknown scenario 'Nope'; shipped: ChairsInCorridor"):
         train(tmp_path / "run", small_config(target=("Nope",)))
-    with pytest.raises(ValueError, match="scenario file 'missing.yaml' does not exist"):
+    with pytest.raises(ValueError, match=r"scenario file 'missing\.yaml' does not exist"):
         train(tmp_path / "run", small_config(target=("missing.yaml",)))
     assert not (tmp_path / "run").exists()
