@@ -49,8 +49,16 @@ THESIS = [
 ]
 DEFAULT_LADDER = ["Ladder00", "Ladder15", "Ladder30", "Ladder45", "Ladder55"]
 # Agent colours stay clear of the renderer's path blue and its magenta / red markers.
-AGENT_COLOURS = [(40, 120, 40), (0, 160, 160), (200, 120, 0), (150, 40, 160), (120, 80, 40)]
-COLOUR_NAMES = ["green", "teal", "orange", "purple", "brown"]
+AGENT_COLOURS = [
+    (40, 120, 40),
+    (0, 160, 160),
+    (200, 120, 0),
+    (150, 40, 160),
+    (120, 80, 40),
+    (20, 20, 20),
+    (150, 150, 0),
+]
+COLOUR_NAMES = ["green", "teal", "orange", "purple", "brown", "black", "olive"]
 
 
 def suite(name: str) -> list[str]:
