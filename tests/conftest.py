@@ -1,4 +1,5 @@
 import math
+import signal
 
 import numpy as np
 import pytest
@@ -45,3 +46,10 @@ def box_ranges(x, y, angles, box):
         ]
         out.append(min(hits))
     return np.array(out)
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` for a child that a test stops with SIGINT: a shell's background job (and
+    so, possibly, the whole test run) inherits SIGINT *ignored*, and Python then never raises
+    KeyboardInterrupt; restoring the default lets the child see Ctrl-C as a user's would."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import default_sigint
 from hardware_doubles import no_leaked_threads
 
 from trax_gym.chair.drive_log import read_drive_log
@@ -154,6 +155,7 @@ def test_the_drive_command_against_the_player_server_command(tmp_path):
         stdout=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        preexec_fn=default_sigint,
     )
     try:
         assert server.stdout is not None

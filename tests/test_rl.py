@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
+from conftest import default_sigint
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -192,7 +193,9 @@ def wait_for_checkpoint(proc, run_dir, steps):
 def test_ctrl_c_saves_a_checkpoint_of_the_current_step(tmp_path):
     run_dir = tmp_path / "run"
     cmd = small_run_command(tmp_path, run_dir)
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     try:
         wait_for_checkpoint(proc, run_dir, 1024)
         time.sleep(1.0)
