@@ -11,11 +11,17 @@ target:
 - LTurn
 - CorridorToDoor
 - ChairsInCorridor
-timesteps: 1001472
-wall_seconds: 972.7
+- Ladder00
+- Ladder05
+- Ladder10
+- Ladder15
+timesteps: 1501184
+wall_seconds: 648.9
 machine: x86_64, 2 CPUs, Linux
 command: trax-gym train --algo ppo --scenario StraightCorridor --scenario LTurn --scenario
-  CorridorToDoor --scenario ChairsInCorridor --steps 1000000 --out /work/rl_runs/ppo-four
+  CorridorToDoor --scenario ChairsInCorridor --scenario Ladder00 --scenario Ladder05
+  --scenario Ladder10 --scenario Ladder15 --steps 1500000 --out /work/rl_runs/ppo-mix8
+  --no-progress
 versions:
   trax_gym: 0.1.0
   stable_baselines3: 2.9.2
@@ -30,7 +36,11 @@ config:
   - LTurn
   - CorridorToDoor
   - ChairsInCorridor
-  total_timesteps: 1000000
+  - Ladder00
+  - Ladder05
+  - Ladder10
+  - Ladder15
+  total_timesteps: 1500000
   n_envs: 8
   seed: 0
   observation: v1
