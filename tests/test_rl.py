@@ -297,3 +297,13 @@ def test_an_unknown_scenario_is_refused_before_a_run_folder_exists(tmp_path):
     with pytest.raises(ValueError, match=r"scenario file 'missing\.yaml' does not exist"):
         train(tmp_path / "run", small_config(target=("missing.yaml",)))
     assert not (tmp_path / "run").exists()
+
+
+def test_the_ladder_curriculum_uses_the_configured_action_box_and_observation():
+    config = small_config(target=("ladder",), n_envs=1, action_high=(0.15, 0.10))
+    config = TrainConfig(**{**config.__dict__, "observation": "raw"})
+    venv = make_vec_env(config)
+    (inner,) = venv.env_method("_env", "Ladder00")
+    np.testing.assert_allclose(inner.high, [0.15, 0.10])
+    assert venv.observation_space.shape == (190,)
+    venv.close()

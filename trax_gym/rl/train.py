@@ -16,7 +16,6 @@ the folder then makes a policy agent (``--agents policy:DIR`` in the benchmark).
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import platform
 import re
@@ -193,7 +192,8 @@ def make_env_factory(config: TrainConfig, scenarios: list[str] | None = None):
     }
     if scenarios is None and config.target == (LADDER,):
         c = config.curriculum
-        return _Factory(LadderCurriculum, {"level": c.start, "top": c.top, "window": c.window})
+        curriculum = {"level": c.start, "top": c.top, "window": c.window}
+        return _Factory(LadderCurriculum, {**curriculum, **kwargs})
     return _Factory(ScenarioMix, {"scenarios": list(scenarios or config.target), **kwargs})
 
 
@@ -351,14 +351,6 @@ def write_policy_card(run_dir: Path, config: TrainConfig, record: dict[str, Any]
         "machine": record.get("machine"),
         "command": record.get("command"),
         "versions": record.get("versions"),
-        "config": dataclasses.asdict(config),
+        "config": to_mapping(config),
     }
-    _write_yaml(run_dir / POLICY_FILE, _plain(card))
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
+    _write_yaml(run_dir / POLICY_FILE, card)
