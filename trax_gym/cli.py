@@ -148,7 +148,6 @@ def main(argv: list[str] | None = None) -> int:
         help="output folder (default: results/<date-time>)",
     )
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
-    from trax_gym.calibration.cli import COMMANDS as _calibration
     from trax_gym.calibration.cli import add_commands as _add_calibration
     from trax_gym.hardware.cli import add_drive_parser
     from trax_gym.hardware.player.cli import add_player_server_parser
@@ -162,7 +161,6 @@ def main(argv: list[str] | None = None) -> int:
     from trax_gym.benchmark.runner import main as _benchmark
 
     commands = {"demo": _demo, "show": _show, "scenarios": _scenarios, "benchmark": _benchmark}
-    commands.update(_calibration)
     try:
         return commands[args.command](args) if args.command in commands else args.handler(args)
     except (ValueError, FileNotFoundError, FileExistsError) as exc:

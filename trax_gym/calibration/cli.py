@@ -11,10 +11,7 @@ needs by the name in their headers and ignores the others.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 from pathlib import Path
-
-COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {}
 
 
 def add_commands(sub) -> None:  # sub: argparse's _SubParsersAction
@@ -46,7 +43,9 @@ def add_commands(sub) -> None:  # sub: argparse's _SubParsersAction
         default=[],
         help="also score this profile's predictions on the held-out drives (repeatable)",
     )
-    COMMANDS.update({"calibration-drives": _drives, "calibrate": _calibrate, "identify": _identify})
+    drives.set_defaults(handler=_drives)
+    cal.set_defaults(handler=_calibrate)
+    ident.set_defaults(handler=_identify)
 
 
 def _logs(items: list[str]):
