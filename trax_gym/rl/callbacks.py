@@ -105,17 +105,21 @@ class Curriculum(BaseCallback):
         super().__init__()
         self.threshold, self.episodes = threshold, episodes
         self.recent: deque[bool] = deque(maxlen=episodes)
+        self.level = 0
+
+    def _on_training_start(self) -> None:
+        # Read once: the envs change level only through raise_level below (no per-step IPC).
+        self.level = max(int(v) for v in self.training_env.get_attr("level"))
 
     def _on_step(self) -> bool:
-        level = int(self.training_env.get_attr("level")[0])
-        name = f"Ladder{level:02d}"
+        name = f"Ladder{self.level:02d}"
         for done, info in zip(self.locals["dones"], self.locals["infos"]):
             if done and info.get("scenario") == name:
                 self.recent.append(bool(info.get("is_success")))
         if len(self.recent) == self.episodes and np.mean(self.recent) >= self.threshold:
-            level = max(self.training_env.env_method("raise_level"))
+            self.level = max(self.training_env.env_method("raise_level"))
             self.recent.clear()
-        self.logger.record("curriculum/level", level)
+        self.logger.record("curriculum/level", self.level)
         return True
 
 
