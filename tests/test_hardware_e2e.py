@@ -30,20 +30,8 @@ FAST = {"sleep": lambda dt: None, "timeout": 10.0}
 time.monotonic), no sleeping between deadlines; a generous link timeout for a loaded machine."""
 
 
-@pytest.fixture(scope="module")
-def compiled():
-    """Compile the simulator's kernels here, not in the server thread while a client waits."""
-    from trax_gym.chair import SimChair
-    from trax_gym.envs.trax_env import resolve_scenario
-
-    s = resolve_scenario(SCENARIO)
-    chair = SimChair(s.grid, s.profile, start_pose=s.start)
-    chair.reset(seed=0)
-    chair.step(0.15, 0.0)
-
-
 @pytest.fixture
-def server(request, compiled):
+def server(request):
     generation = getattr(request, "param", 3)
     srv = PlayerServer(SCENARIO, port=0, generation=generation, clock="lockstep", seed=0)
     srv.start()
