@@ -18,7 +18,10 @@ A run writes into its output folder:
   percentile). Every metric is a function in :mod:`trax_gym.benchmark.metrics`;
 - ``<scenario>.png`` — the map with every episode's true trace per agent, the unmapped obstacles,
   collisions (red x) and stops (magenta) marked, a legend below; ``ladder.png`` when the run has
-  ladder levels.
+  ladder levels; ``difficulty.png`` (success against each difficulty metric,
+  :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's metrics;
+- ``tables.md`` — learned policies on seen and unseen worlds, and agents with and without the
+  shield (:mod:`trax_gym.benchmark.tables`), when the run has either.
 
 The exit status of :func:`main` is 0 when every episode ran, 1 when any errored, 2 for bad
 arguments or output paths (:class:`RunError`, one line, before anything is written), 130 on
@@ -42,7 +45,8 @@ from typing import Any
 
 import numpy as np
 
-from trax_gym.benchmark import metrics
+from trax_gym.benchmark import metrics, tables
+from trax_gym.benchmark.difficulty import plot_difficulty
 from trax_gym.extras import versions
 
 SCHEMA = 3
@@ -398,7 +402,8 @@ def run(
                 file=sys.stderr,
             )
         if header is None:
-            line = json.dumps(_header(loaded, agents, seeds, command, reference_speed)) + "\n"
+            header = _header(loaded, agents, seeds, command, reference_speed)
+            line = json.dumps(header) + "\n"
             with path.open("w", encoding="utf-8") as f:
                 f.write(line)
     except OSError as exc:
@@ -460,9 +465,13 @@ def run(
         (out / "summary.csv").write_text(csv(rows), encoding="utf-8")
         pictures = draw(records, loaded, agents, out)
         ladder = plot_ladder(rows, out, agents)
+        difficulty = plot_difficulty(records, loaded, out, agents)
+        comparisons = tables.markdown(records, header)
+        if comparisons:
+            (out / "tables.md").write_text(comparisons, encoding="utf-8")
     except OSError as exc:
         raise RunError(f"{out}: cannot write the summary ({exc.strerror or exc})") from None
-    keep = {*pictures, *([ladder] if ladder else [])}
+    keep = {*pictures, *(p for p in (ladder, difficulty) if p)}
     for stale in out.glob("*.png"):  # pictures of an earlier, partial state of this run
         if stale not in keep:
             stale.unlink()
