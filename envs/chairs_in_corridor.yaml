@@ -18,3 +18,17 @@ random_obstacles:
   spacing: 2.0
 profile: trax
 time_limit: 120.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 13.5 m clears by 0.48 m'
+  profile: trax
+  witness_length: 13.5
+  witness_clearance: 0.475
+  distance_to_closest_obstacle: 1.239
+  average_visibility: 2.606
+  dispersion: 3.52
+  characteristic_dimension: 2.525
+  tortuosity: 0.0
+  narrowest_door: null
+  narrowest_corridor: 2.5
+  sharpest_turn: 0.0

@@ -11,3 +11,17 @@ checkpoints:
 start: [0.8, 1.0, 0.0]
 profile: trax
 time_limit: 90.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 10.8 m clears by 0.08 m'
+  profile: trax
+  witness_length: 10.8
+  witness_clearance: 0.075
+  distance_to_closest_obstacle: 0.946
+  average_visibility: 2.514
+  dispersion: 4.67
+  characteristic_dimension: 3.02
+  tortuosity: 0.325
+  narrowest_door: null
+  narrowest_corridor: 1.0
+  sharpest_turn: 56.3

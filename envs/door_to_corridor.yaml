@@ -11,3 +11,17 @@ checkpoints:
 start: [8.0, 5.5, -1.5707963267948966]
 profile: trax
 time_limit: 90.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 8.7 m clears by 0.12 m'
+  profile: trax
+  witness_length: 8.7
+  witness_clearance: 0.125
+  distance_to_closest_obstacle: 1.106
+  average_visibility: 2.636
+  dispersion: 4.83
+  characteristic_dimension: 3.447
+  tortuosity: 0.311
+  narrowest_door: null
+  narrowest_corridor: 1.8
+  sharpest_turn: 57.7

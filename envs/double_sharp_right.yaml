@@ -12,3 +12,17 @@ checkpoints:
 start: [0.8, 8.15, 0.0]
 profile: trax
 time_limit: 120.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 20.1 m clears by 0.08 m'
+  profile: trax
+  witness_length: 20.1
+  witness_clearance: 0.075
+  distance_to_closest_obstacle: 1.019
+  average_visibility: 2.603
+  dispersion: 3.62
+  characteristic_dimension: 2.812
+  tortuosity: 2.637
+  narrowest_door: null
+  narrowest_corridor: 1.925
+  sharpest_turn: 90.0

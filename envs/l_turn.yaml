@@ -9,3 +9,17 @@ checkpoints:
 start: [0.8, 1.1, 0.0]
 profile: trax
 time_limit: 90.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 13.5 m clears by 0.12 m'
+  profile: trax
+  witness_length: 13.5
+  witness_clearance: 0.125
+  distance_to_closest_obstacle: 1.003
+  average_visibility: 2.113
+  dispersion: 3.46
+  characteristic_dimension: 2.092
+  tortuosity: 0.39
+  narrowest_door: null
+  narrowest_corridor: 2.0
+  sharpest_turn: 90.0

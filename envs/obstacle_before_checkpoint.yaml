@@ -12,3 +12,17 @@ obstacles:
 - {kind: box, x: 10.85, y: 1.35, yaw: 0.0, length: 0.8, width: 0.8}
 profile: trax
 time_limit: 120.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 15.9 m clears by 0.09 m'
+  profile: trax
+  witness_length: 15.9
+  witness_clearance: 0.087
+  distance_to_closest_obstacle: 1.246
+  average_visibility: 2.617
+  dispersion: 3.68
+  characteristic_dimension: 2.611
+  tortuosity: 0.396
+  narrowest_door: null
+  narrowest_corridor: 2.5
+  sharpest_turn: 90.0

@@ -19,3 +19,17 @@ checkpoints:
 start: [0.8, 1.1, 0.0]
 profile: trax
 time_limit: 240.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 30.3 m clears by 0.08 m'
+  profile: trax
+  witness_length: 30.3
+  witness_clearance: 0.075
+  distance_to_closest_obstacle: 0.943
+  average_visibility: 2.494
+  dispersion: 5.05
+  characteristic_dimension: 2.735
+  tortuosity: 6.816
+  narrowest_door: null
+  narrowest_corridor: 0.925
+  sharpest_turn: 120.8

@@ -8,3 +8,17 @@ checkpoints:
 start: [0.8, 0.9, 0.0]
 profile: trax
 time_limit: 90.0
+assessment:
+  feasible: true
+  reason: 'ok: forward drive of 11.7 m clears by 0.23 m'
+  profile: trax
+  witness_length: 11.7
+  witness_clearance: 0.225
+  distance_to_closest_obstacle: 0.8
+  average_visibility: 1.83
+  dispersion: 3.37
+  characteristic_dimension: 1.625
+  tortuosity: 0.0
+  narrowest_door: null
+  narrowest_corridor: 1.575
+  sharpest_turn: 0.0

@@ -17,7 +17,7 @@ import numpy as np
 import yaml
 
 from trax_gym.maps import GlobalPath, load_map
-from trax_gym.scenarios.route_check import route_metrics, route_verdict
+from trax_gym.scenarios.route_check import route_assessment
 from trax_gym.scenarios.scenario import Scenario
 from trax_gym.vehicle import load_profile
 
@@ -115,16 +115,8 @@ def main() -> None:
             name=name, grid=grid, path=path, start=start, profile=profile, time_limit=time_limit
         )
         sc.validate()
-        verdict = route_verdict(grid, path, start, profile)
-        assessment = {
-            "feasible": verdict.feasible,
-            "reason": verdict.reason,
-            "profile": profile.name,
-            "witness_length": round(verdict.path.length, 2) if verdict.path else None,
-            "witness_clearance": round(verdict.path.clearance, 3) if verdict.path else None,
-            **route_metrics(grid, path),
-            "map_source": f"maps/real/{folder}/SOURCE.md",
-        }
+        assessment, _ = route_assessment(sc)
+        assessment["map_source"] = f"maps/real/{folder}/SOURCE.md"
         data = {
             "name": name,
             "description": description,
@@ -146,7 +138,8 @@ def main() -> None:
             ),
             encoding="utf-8",
         )
-        print(f"{out.name}: {'feasible' if verdict.feasible else 'INFEASIBLE'} — {verdict.reason}")
+        verdict = "feasible" if assessment["feasible"] else "INFEASIBLE"
+        print(f"{out.name}: {verdict} — {assessment['reason']}")
 
 
 if __name__ == "__main__":

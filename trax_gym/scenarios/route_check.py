@@ -25,6 +25,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from trax_gym.maps import GlobalPath, GridMap
+from trax_gym.maps.grid_map import OCCUPIED
 from trax_gym.scenarios.sweep import body_points, pose_clearance, steering_limits
 from trax_gym.vehicle import VehicleProfile
 
@@ -488,3 +489,47 @@ def witness_drive(scenario, swept: SweptPath, *, profile: str = "ideal") -> Witn
         return WitnessResult(False, "timeout", float(chair.truth().time), worst)
     finally:
         env.close()
+
+
+def with_fixed_obstacles(scenario) -> GridMap:
+    """The scenario's map with its fixed unmapped obstacles burnt in as occupied cells (every
+    cell whose centre lies within the obstacle grown by half a cell's diagonal, so no part of
+    an obstacle falls between cells); the map itself when it has none. Random obstacles are
+    drawn per episode and stay out."""
+    grid = scenario.grid
+    if not scenario.obstacles:
+        return grid
+    centres = grid.cell_centres()
+    grow = grid.resolution * math.sqrt(0.5)
+    burnt = grid.occupied.copy()
+    for ob in scenario.obstacles:
+        d = centres - (ob.x, ob.y)
+        if ob.kind == "circle":
+            burnt |= np.hypot(d[..., 0], d[..., 1]) <= ob.radius + grow
+            continue
+        c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+        u = np.abs(c * d[..., 0] + s * d[..., 1])
+        v = np.abs(-s * d[..., 0] + c * d[..., 1])
+        burnt |= (u <= ob.length / 2 + grow) & (v <= ob.width / 2 + grow)
+    cells = np.where(burnt & ~grid.occupied, OCCUPIED, grid.cells).astype(np.int8)
+    return GridMap(cells, grid.resolution, grid.origin, name=grid.name)
+
+
+def route_assessment(
+    scenario, doors: list[tuple[float, float]] | None = None
+) -> tuple[dict[str, Any], SweptPath | None]:
+    """A scenario's verdict (on its map with the fixed obstacles burnt in,
+    :func:`with_fixed_obstacles`) and its difficulty metrics (on the map alone), as the flat
+    mapping a scenario file keeps under ``assessment``; and the witness path (None when
+    infeasible)."""
+    grid = with_fixed_obstacles(scenario)
+    verdict = route_verdict(grid, scenario.path, scenario.start, scenario.profile)
+    out: dict[str, Any] = {
+        "feasible": verdict.feasible,
+        "reason": verdict.reason,
+        "profile": scenario.profile.name,
+        "witness_length": round(verdict.path.length, 2) if verdict.path else None,
+        "witness_clearance": round(verdict.path.clearance, 3) if verdict.path else None,
+    }
+    out.update(route_metrics(scenario.grid, scenario.path, doors))
+    return out, verdict.path
