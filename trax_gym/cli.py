@@ -5,7 +5,7 @@
     trax-gym calibration-drives --profile P --out DIR [--seed N]
     trax-gym calibrate LOG... --profile P --out calibrated.yaml [--plots DIR]
     trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
-    trax-gym benchmark [--suite default|thesis|ladder|all] [--scenario NAME|FILE|DIR ...]
+    trax-gym benchmark [--suite default|thesis|ladder|buildings|real|all] [--scenario NAME|FILE|DIR ...]
                        [--agents a,b|policy:DIR] [--seeds 3] [--workers 2] [--out DIR]
                        [--resume] [--reference-speed M/S]
     trax-gym generate buildings --seeds 0:1000 --out DIR [--corridor-width 1.5:2.6 ...]
@@ -182,6 +182,8 @@ def main(argv: list[str] | None = None) -> int:
     show.add_argument("--seed", type=_count, default=0, help="seed for random obstacles (>= 0)")
     show.add_argument("--steps", type=_count, default=0, help="drive this many steps first")
     sub.add_parser("scenarios", help="list the shipped scenarios")
+    from trax_gym.benchmark.runner import SUITES
+
     bench = sub.add_parser(
         "benchmark",
         help="score agents on scenarios over seeds",
@@ -194,9 +196,11 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument(
         "--suite",
         default="default",
-        choices=["default", "thesis", "ladder", "all"],
+        choices=SUITES,
         help="default: the eight thesis-style scenarios and ladder levels 0, 15, 30, 45, 55; "
-        "thesis: the eight; ladder: all 60 levels; all: both (default: default)",
+        "thesis: the eight; ladder: all 60 levels; buildings: the 50 test worlds of the "
+        "buildings set; real: the routes through the real building maps; all: thesis and "
+        "ladder (default: default)",
     )
     bench.add_argument(
         "--scenario",

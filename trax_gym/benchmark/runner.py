@@ -63,14 +63,19 @@ THESIS = [
 DEFAULT_LADDER = ["Ladder00", "Ladder15", "Ladder30", "Ladder45", "Ladder55"]
 
 
+SUITES = ("default", "thesis", "ladder", "buildings", "real", "all")
+"""The suites' names (:func:`suite`)."""
+
+
 def suite(name: str) -> list[str]:
     """Scenario names of a suite: ``default``, ``thesis``, ``ladder``, ``buildings`` (the 50
     test worlds), ``real`` (the routes through real maps) or ``all``."""
     from trax_gym.envs.registry import shipped_scenarios
+    from trax_gym.scenarios.buildings import suite_worlds
     from trax_gym.scenarios.ladder import LADDER_LEVELS
 
     ladder = [f"Ladder{i:02d}" for i in range(LADDER_LEVELS)]
-    buildings = [f"Building{i:03d}" for i in range(300) if i % 6 == 3]  # buildings.suite_worlds
+    buildings = suite_worlds()
     real = sorted(n for n in shipped_scenarios() if n.startswith("Real"))
     suites = {
         "default": THESIS + DEFAULT_LADDER,
@@ -80,6 +85,7 @@ def suite(name: str) -> list[str]:
         "real": real,
         "all": THESIS + ladder,
     }
+    assert tuple(suites) == SUITES
     if name not in suites:
         raise ValueError(f"unknown suite {name!r}; suites: {sorted(suites)}")
     return suites[name]
