@@ -30,7 +30,8 @@ import numpy as np
 
 import trax_gym  # noqa: F401  (registers the ids)
 from trax_gym.agents import Prior, Status
-from trax_gym.benchmark.episodes import AGENTS, _register_defaults, episode_seed, make_agent
+from trax_gym.agents.registry import AGENTS, make_agent, register_defaults
+from trax_gym.benchmark.episodes import episode_seed
 from trax_gym.benchmark.runner import suite
 
 REFERENCE = Path(__file__).parent / "data" / "equality"
@@ -66,7 +67,7 @@ policies); agents added later (mppi) postdate the plain simulator and are not in
 
 def agents() -> list[str]:
     """The benchmark agents of the reference (each still registered)."""
-    _register_defaults()
+    register_defaults()
     assert set(RECORDED_AGENTS) <= set(AGENTS), sorted(AGENTS)
     return list(RECORDED_AGENTS)
 

@@ -331,7 +331,7 @@ def test_base_trajectory_planner_drives_door_to_corridor_through_player(serve, g
     """The issue's headline: the planner through PlayerChair against the Player server reaches
     the goal, judged by the server-side simulator's ground truth."""
     from trax_gym.agents import Prior, Status
-    from trax_gym.benchmark.episodes import make_agent
+    from trax_gym.agents.registry import make_agent
 
     scenario = resolve_scenario("DoorToCorridor")
     server = serve(gen, scenario=scenario)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from trax_gym.agents import Agent, Prior, Status
+from trax_gym.agents.registry import make_agent
 from trax_gym.agents.shield import Shield, ShieldParams
-from trax_gym.benchmark.episodes import make_agent
 
 
 class StraightAhead(Agent):

@@ -7,16 +7,12 @@ import numpy as np
 import pytest
 
 from trax_gym.agents import Prior, Status
-from trax_gym.agents.trackers import (
-    DynamicWindow,
-    RegulatedPurePursuit,
-    Stanley,
-    lookahead_point,
-    pure_pursuit_curvature,
-    register_trackers,
-    stanley_angle,
-)
-from trax_gym.benchmark import AGENTS, make_agent, run_episode
+from trax_gym.agents.dwa import DynamicWindow
+from trax_gym.agents.pure_pursuit import RegulatedPurePursuit, pure_pursuit_curvature
+from trax_gym.agents.registry import AGENTS, make_agent, register_defaults
+from trax_gym.agents.stanley import Stanley, stanley_angle
+from trax_gym.agents.tracking import lookahead_point
+from trax_gym.benchmark import run_episode
 from trax_gym.envs import TraxEnv, resolve_scenario
 from trax_gym.maps import GlobalPath, GridMap
 from trax_gym.scenarios import Scenario
@@ -108,7 +104,7 @@ def test_finished_inside_half_the_goal_circle_and_stopped_after(name, trax):
 
 @pytest.mark.parametrize("name", sorted(TRACKERS))
 def test_parameters_are_the_dataclass_and_the_names_are_registered(name, trax):
-    register_trackers()
+    register_defaults()
     assert AGENTS[name] is TRACKERS[name]
     agent = make_agent(name, open_prior(trax))
     assert isinstance(agent, TRACKERS[name]) and agent.name == name
@@ -125,7 +121,7 @@ def test_parameters_are_the_dataclass_and_the_names_are_registered(name, trax):
 @pytest.mark.parametrize("scenario", ["StraightCorridor", "LTurn"])
 @pytest.mark.parametrize("name", sorted(TRACKERS))
 def test_trackers_reach_the_goal(name, scenario):
-    register_trackers()
+    register_defaults()
     for index in (0, 1):
         record = run_episode(scenario, name, index)
         assert record.outcome == "success", (name, scenario, index, record.outcome)
@@ -187,3 +183,29 @@ def test_dwa_drives_around_a_box_on_the_path(trax):
     agent = RegulatedPurePursuit(Prior.from_scenario(scenario))
     _, infos = drive(env, agent, scenario.max_episode_steps)
     assert agent.status is Status.STOPPED and not any(info["collision"] for info in infos)
+
+
+def test_no_agent_module_imports_the_benchmark_or_the_registry():
+    """The registry knows the agents, not the other way round: no module under trax_gym/agents/
+    (but the registry) nor rl/agent.py imports trax_gym.benchmark or the registry, so the old
+    circle trackers → episodes → rl.agent → episodes is gone."""
+    import ast
+    from pathlib import Path
+
+    import trax_gym
+
+    root = Path(trax_gym.__file__).parent
+    files = [f for f in (root / "agents").glob("*.py") if f.name != "registry.py"]
+    files.append(root / "rl" / "agent.py")
+    assert len(files) >= 8
+    for file in files:
+        for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            for name in names:
+                assert not name.startswith("trax_gym.benchmark"), (file.name, name)
+                assert name != "trax_gym.agents.registry", (file.name, name)

@@ -1,4 +1,5 @@
-"""Agents: the interface, the thesis's base-trajectory planner, classic trackers."""
+"""Agents: the interface, classic trackers (one module each), MPPI, the shield and the registry
+(:mod:`trax_gym.agents.registry`); the thesis's planner has its own package, `trax_gym.planner`."""
 
 from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 

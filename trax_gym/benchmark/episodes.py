@@ -9,82 +9,30 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-from trax_gym.agents import Agent, Prior, Status
+from trax_gym.agents import Prior, Status
+
+# The registry lives in trax_gym.agents.registry; its names stay importable from here for the
+# runner, which takes them from this module.
+from trax_gym.agents.registry import AGENTS, SHIELDED, check_agent, make_agent, register_agent
+from trax_gym.agents.registry import register_defaults as _register_defaults
 from trax_gym.benchmark import metrics
 
-AGENTS: dict[str, Callable[[Prior], Agent]] = {}
-
-
-def register_agent(name: str, factory: Callable[[Prior], Agent]) -> None:
-    """Make an agent available to the benchmark under ``name``."""
-    AGENTS[name] = factory
-
-
-SHIELDED = "+shield"
-"""Suffix of an agent name that runs the agent behind the shield (:mod:`trax_gym.agents.shield`),
-e.g. ``ppo+shield``."""
-
-
-def check_agent(name: str) -> None:
-    """Raise ValueError (or FileNotFoundError, or MissingExtra) unless :func:`make_agent` can
-    make ``name``: a registered agent or ``policy:DIR`` with a policy folder (its card read, the
-    model not loaded), either optionally with ``+shield``. Cheap: the benchmark checks every name
-    before any episode starts."""
-    _register_defaults()
-    base = name.removesuffix(SHIELDED)
-    if base.startswith("policy:"):
-        from trax_gym.extras import require
-        from trax_gym.rl.agent import read_policy_card
-        from trax_gym.rl.numpy_policy import NUMPY_FILE
-
-        folder = base.removeprefix("policy:")
-        read_policy_card(folder)
-        if not (Path(folder) / NUMPY_FILE).is_file():
-            require("rl", f"agent {base} (its folder has no {NUMPY_FILE})")
-    elif base not in AGENTS:
-        raise ValueError(
-            f"unknown agent {name!r}; known agents: {sorted(AGENTS)} or policy:DIR, each "
-            f"optionally with {SHIELDED}"
-        )
-
-
-def make_agent(name: str, prior: Prior) -> Agent:
-    """A fresh agent by name; unknown names list the known ones."""
-    check_agent(name)
-    if name.endswith(SHIELDED):
-        from trax_gym.agents.shield import Shield
-
-        return Shield(make_agent(name.removesuffix(SHIELDED), prior), prior)
-    if name.startswith("policy:"):
-        from trax_gym.rl.agent import PolicyAgent
-
-        return PolicyAgent(prior, name.removeprefix("policy:"), name)
-    return AGENTS[name](prior)
-
-
-def _register_defaults() -> None:
-    if "base-trajectory" not in AGENTS:
-        from trax_gym.agents.trackers import register_trackers
-        from trax_gym.planner import BaseTrajectoryPlanner, PlannerParams
-        from trax_gym.resources import data_dir
-
-        params = PlannerParams.from_yaml(data_dir("baselines") / "base_trajectory.yaml")
-        register_agent("base-trajectory", lambda prior: BaseTrajectoryPlanner(prior, params))
-        register_trackers()
-        from trax_gym.agents.mppi import Mppi, MppiParams
-
-        mppi = MppiParams.from_yaml(data_dir("baselines") / "mppi.yaml")
-        register_agent("mppi", lambda prior: Mppi(prior, mppi))
-        from trax_gym.rl.agent import register_policies
-
-        register_policies()
+__all__ = [
+    "AGENTS",
+    "SHIELDED",
+    "EpisodeRecord",
+    "_register_defaults",
+    "check_agent",
+    "episode_seed",
+    "make_agent",
+    "register_agent",
+    "run_episode",
+]
 
 
 def episode_seed(scenario: str, agent: str, index: int) -> int:

@@ -89,7 +89,7 @@ def drive(
     """Run ``agent`` on the chair at ``backend`` (see the module docstring); ``env_kwargs`` go
     to :func:`~trax_gym.hardware.env.make_hardware_env` (encoding, limits, chair, clock...)."""
     from trax_gym.agents import Prior, Status
-    from trax_gym.benchmark.episodes import make_agent
+    from trax_gym.agents.registry import make_agent
     from trax_gym.hardware.env import make_hardware_env
     from trax_gym.hardware.safety import SafetyStop
 

@@ -11,6 +11,7 @@ needs the ``rl`` extra (stable-baselines3, torch). Loading reads only local file
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -134,15 +135,16 @@ class PolicyAgent(Agent):
         return {"folder": self.folder, "actor": runs_on, **{k: card[k] for k in keep if k in card}}
 
 
-def register_policies() -> None:
-    """Register the shipped policies as benchmark agents ``ppo`` and ``sac`` (they run on every
-    install, by their ``policy.npz``)."""
-    from trax_gym.benchmark.episodes import register_agent
-
+def shipped_policies() -> dict[str, Callable[[Prior], PolicyAgent]]:
+    """The shipped policies that have a model file, as agent factories by name (``ppo``,
+    ``sac``): the registry (:mod:`trax_gym.agents.registry`) makes them agents. They run on
+    every install, by their ``policy.npz``."""
+    factories: dict[str, Callable[[Prior], PolicyAgent]] = {}
     for name in SHIPPED:
         folder = shipped_policy(name)
         if (folder / NUMPY_FILE).is_file() or (folder / MODEL_FILE).is_file():
-            register_agent(name, _PolicyFactory(folder, name))
+            factories[name] = _PolicyFactory(folder, name)
+    return factories
 
 
 @dataclass(frozen=True)
