@@ -2,8 +2,10 @@
 
 A name is a registered agent (the thesis's planner ``base-trajectory``, the trackers
 ``pure-pursuit``, ``stanley``, ``dwa``, the MPPI peer ``mppi``, the shipped policies ``ppo`` and
-``sac``) or ``policy:DIR`` for a policy folder, optionally followed by ``+shield`` (the agent
-behind the shield, :mod:`trax_gym.agents.shield`). Each agent's module knows nothing of the
+``sac``) or ``policy:DIR`` for a policy folder, optionally followed by wrappers: ``+shield`` (the
+agent behind the shield, :mod:`trax_gym.agents.shield`) and ``+loc`` (the agent driving on the
+map-localised pose, :mod:`trax_gym.agents.localized`), outermost last: in ``ppo+shield+loc`` the
+shield checks the localised pose too. Each agent's module knows nothing of the
 registry: the defaults are registered here, lazily, on the first look-up, so importing the
 registry costs nothing and no agent module imports the benchmark.
 """
@@ -22,6 +24,20 @@ SHIELDED = "+shield"
 """Suffix of an agent name that runs the agent behind the shield (:mod:`trax_gym.agents.shield`),
 e.g. ``ppo+shield``."""
 
+LOCALIZED = "+loc"
+"""Suffix of an agent name that runs the agent on the map-localised pose
+(:mod:`trax_gym.agents.localized`), e.g. ``base-trajectory+loc``."""
+
+WRAPPERS = (SHIELDED, LOCALIZED)
+"""The suffixes that wrap an agent, any number of them in any order."""
+
+
+def base_name(name: str) -> str:
+    """``name`` without its wrapper suffixes: ``ppo+shield+loc`` → ``ppo``."""
+    while name.endswith(WRAPPERS):
+        name = name.removesuffix(SHIELDED).removesuffix(LOCALIZED)
+    return name
+
 
 def register_agent(name: str, factory: Callable[[Prior], Agent]) -> None:
     """Make an agent available under ``name``."""
@@ -31,10 +47,10 @@ def register_agent(name: str, factory: Callable[[Prior], Agent]) -> None:
 def check_agent(name: str) -> None:
     """Raise ValueError (or FileNotFoundError, or MissingExtra) unless :func:`make_agent` can
     make ``name``: a registered agent or ``policy:DIR`` with a policy folder (its card read, the
-    model not loaded), either optionally with ``+shield``. Cheap: the benchmark checks every
-    name before any episode starts."""
+    model not loaded), either optionally with ``+shield`` and ``+loc``. Cheap: the benchmark
+    checks every name before any episode starts."""
     register_defaults()
-    base = name.removesuffix(SHIELDED)
+    base = base_name(name)
     if base.startswith("policy:"):
         from trax_gym.extras import require
         from trax_gym.rl.agent import read_policy_card
@@ -47,7 +63,7 @@ def check_agent(name: str) -> None:
     elif base not in AGENTS:
         raise ValueError(
             f"unknown agent {name!r}; known agents: {sorted(AGENTS)} or policy:DIR, each "
-            f"optionally with {SHIELDED}"
+            f"optionally with {' and '.join(WRAPPERS)}"
         )
 
 
@@ -58,6 +74,10 @@ def make_agent(name: str, prior: Prior) -> Agent:
         from trax_gym.agents.shield import Shield
 
         return Shield(make_agent(name.removesuffix(SHIELDED), prior), prior)
+    if name.endswith(LOCALIZED):
+        from trax_gym.agents.localized import Localized
+
+        return Localized(make_agent(name.removesuffix(LOCALIZED), prior), prior)
     if name.startswith("policy:"):
         from trax_gym.rl.agent import PolicyAgent
 

@@ -209,6 +209,22 @@ class GridMap:
         field.setflags(write=False)
         return field
 
+    @cached_property
+    def signed_distance_field(self) -> np.ndarray:
+        """Signed distance [m] from each cell centre to the boundary between free and occupied
+        cells [rows, cols], float32: > 0 in free space, < 0 inside walls (UNKNOWN and the map's
+        edge count as walls), ±half a cell on the cells either side of a wall face, so its
+        bilinear interpolation between cell centres crosses zero on the face itself — where the
+        laser's returns lie. The field that scan matching descends (:mod:`trax_gym.localization`).
+        """
+        free = np.pad(~self.occupied, 1, constant_values=False)
+        outside = ndimage.distance_transform_edt(free)[1:-1, 1:-1]
+        inside = ndimage.distance_transform_edt(~free)[1:-1, 1:-1]
+        field = np.where(self.occupied, 0.5 - inside, outside - 0.5) * self.resolution
+        field = field.astype(np.float32)
+        field.setflags(write=False)
+        return field
+
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Clearance [m] at world points [..., 2] (the field of their cells; 0 off the map)."""
         row, col, inside = self.cell_index(points)
