@@ -1,7 +1,7 @@
 """Map-based localisation against the simulator's truth: odometry alone vs localised.
 
     python benchmarks/localization.py [--routes thesis,real,buildings:5] [--profiles trax,...]
-                                      [--agent base-trajectory] [--seeds 1]
+                                      [--agent base-trajectory] [--seeds 1] [--map-noise 0]
 
 Each route (a scenario) is driven by ``--agent`` (default the planner, on its own pose estimate
 — odometry, or the localised pose for a ``+loc`` agent) until it ends; beside it a
@@ -13,7 +13,9 @@ truth (``info["true_pose"]``, read only here), the drive's outcome, and the medi
 first N worlds of the buildings test split) or scenario names. Profiles: the chair the
 simulator drives — ``trax`` (calibrated, as the thesis's chair, §3) and ``trax_uncalibrated``
 (wheel radii and track off, so odometry drifts); the prior is the same profile's nominal part.
-The last line is one JSON object.
+``--map-noise F`` gives the localiser (not the agent) a map whose wall faces are rough: each
+cell on a boundary between free and occupied flips with probability F, a one-cell error as a
+SLAM map has, while the simulated world keeps the true walls. The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from trax_gym.benchmark.episodes import episode_seed
 from trax_gym.benchmark.runner import suite
 from trax_gym.envs import TraxEnv, resolve_scenario
 from trax_gym.localization import MapLocalizer
+from trax_gym.maps import FREE, OCCUPIED, GridMap
 from trax_gym.vehicle import load_profile
 
 
@@ -59,7 +62,22 @@ def errors(estimate, truth) -> tuple[float, float]:
     return math.hypot(float(estimate[0]) - truth[0], float(estimate[1]) - truth[1]), abs(dth)
 
 
-def drive(name: str, profile_name: str, agent_name: str, index: int) -> dict:
+def rough(grid: GridMap, fraction: float, seed: int) -> GridMap:
+    """``grid`` with each cell on a free/occupied boundary flipped with probability
+    ``fraction`` (unknown cells count as occupied)."""
+    occ = grid.occupied
+    padded = np.pad(occ, 1, mode="edge")
+    differs = np.zeros_like(occ)
+    for dr, dc in ((0, 1), (2, 1), (1, 0), (1, 2)):
+        differs |= padded[dr : dr + occ.shape[0], dc : dc + occ.shape[1]] != occ
+    flip = differs & (np.random.default_rng(seed).random(occ.shape) < fraction)
+    cells = np.where(occ ^ flip, OCCUPIED, FREE)
+    return GridMap(cells, grid.resolution, grid.origin, name=f"{grid.name} (rough)")
+
+
+def drive(
+    name: str, profile_name: str, agent_name: str, index: int, map_noise: float = 0.0
+) -> dict:
     scenario = resolve_scenario(name)
     scenario = dataclasses.replace(scenario, profile=load_profile(profile_name))
     env = TraxEnv(scenario)
@@ -68,6 +86,8 @@ def drive(name: str, profile_name: str, agent_name: str, index: int) -> dict:
     agent.reset()
     obs, info = env.reset(seed=episode_seed(name, f"localization|{profile_name}", index))
     localizer = MapLocalizer()
+    if map_noise > 0:
+        prior = dataclasses.replace(prior, grid=rough(scenario.grid, map_noise, index))
     localizer.reset(prior, obs["pose"])
     odo, loc, micro = [], [], []
     outcome = "timeout"
@@ -115,6 +135,7 @@ def main() -> None:
     parser.add_argument("--profiles", default="trax,trax_uncalibrated")
     parser.add_argument("--agent", default="base-trajectory")
     parser.add_argument("--seeds", type=int, default=1)
+    parser.add_argument("--map-noise", type=float, default=0.0)
     args = parser.parse_args()
     names = routes(args.routes)
     profiles = [p for p in args.profiles.split(",") if p]
@@ -126,7 +147,7 @@ def main() -> None:
         f"{'µs':>6s}"
     )
     for name, profile, index in tqdm(jobs, desc="drives", unit="drive", file=sys.stderr):
-        r = drive(name, profile, args.agent, index)
+        r = drive(name, profile, args.agent, index, args.map_noise)
         rows.append(r)
         tqdm.write(
             f"{name:26s} {profile:18s} {r['steps']:5d} {r['outcome']:10s} "
@@ -147,6 +168,7 @@ def main() -> None:
         json.dumps(
             {
                 "agent": args.agent,
+                "map_noise": args.map_noise,
                 "drives": rows,
                 "worst_localized_rms_m": worst_m,
                 "worst_localized_rms_deg": worst_deg,

@@ -173,6 +173,26 @@ def test_an_empty_scan_leaves_the_odometry_increment_and_grows_the_covariance(tr
     assert np.all(np.diag(localizer.covariance) > np.diag(p0))
 
 
+def test_grazing_returns_are_kept_lone_phantoms_and_max_range_dropped(trax):
+    """Along a wall at grazing incidence neighbouring ranges differ by more than the planner's
+    5 cm and are kept (they fix the heading); a lone return at half the range of the wall behind
+    it is a phantom and dropped; max-range beams carry nothing."""
+    prior = Prior(room(40, 30, 0.05), GlobalPath.from_points([[0.5, 0.5], [1.5, 0.5]]), trax)
+    localizer = MapLocalizer()
+    localizer.reset(prior, [1.0, 0.7, 0.0])
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)
+    ranges[10:14] = [3.0, 3.4, 3.9, 4.5]  # a wall seen at a glance: 0.4-0.6 m apart
+    ranges[50:55] = [2.0, 2.0, 1.0, 2.0, 2.0]  # a phantom at half the range
+    body = localizer.returns(ranges)
+    angles = trax.laser.angles
+    expected = np.r_[10:14, 50, 51, 53, 54]
+    g = trax.geometry
+    np.testing.assert_allclose(
+        body[:, 0], g.laser_x + ranges[expected] * np.cos(g.laser_yaw + angles[expected])
+    )
+    assert len(body) == 8
+
+
 # -- the wrapper -------------------------------------------------------------------------------
 
 

@@ -297,13 +297,13 @@ class MapLocalizer:
     def returns(self, ranges) -> np.ndarray:
         """The laser's usable returns [M, 2] in the chassis frame [m]: not at the maximum range,
         not shorter than ``min_range``, with a neighbouring beam alike (no phantoms)."""
+        p = self.params
         r = np.asarray(ranges, dtype=float)
         if r.shape != self._cos.shape:
             raise ValueError(
                 f"observation['laser']: {r.size} ranges, the profile has {self._cos.size} beams"
             )
-        hit = (r < self._max_range - 1e-6) & (r >= self.params.min_range)
-        p = self.params
+        hit = (r < self._max_range - 1e-6) & (r >= p.min_range)
         tolerance = p.neighbour_tolerance + p.neighbour_fraction * np.minimum(r[1:], r[:-1])
         near = np.abs(np.diff(r)) < tolerance
         neighbour = np.zeros_like(hit)
