@@ -198,6 +198,17 @@ class SimChair(Chair):
         )
 
     @property
+    def odometry_pose(self) -> np.ndarray:
+        """The odometry pose (x, y, θ) now: the chair's own array, not a copy (read only)."""
+        return self._odom
+
+    @property
+    def period_contacts(self) -> tuple[Contact, ...]:
+        """The contacts of the last control period (as ``truth().contacts``, without the rest
+        of the truth)."""
+        return self._contacts
+
+    @property
     def frame(self) -> SensorFrame:
         """The latest frame."""
         if self._frame is None:

@@ -245,6 +245,11 @@ class Laser:
         self._rng = rng
         self._next = self._block
 
+    def noise_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """(normals, uniforms) [beams] of the next scan, float32, drawn as :meth:`scan` draws
+        them (for a caller that runs ``scan_kernel`` itself, e.g. the vector env)."""
+        return self._noise_rows()
+
     def _noise_rows(self) -> tuple[np.ndarray, np.ndarray]:
         if not self._noisy:
             return self._zeros, self._ones
