@@ -279,7 +279,7 @@ class TraxVectorEnv(VectorEnv):
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(n)]
         else:
-            seeds = list(seed)
+            seeds = list(seed)  # type: ignore[arg-type]
             if len(seeds) != n:
                 raise ValueError(f"seed: a list of {n} seeds (one per sub-env), got {len(seeds)}")
         infos: dict[str, Any] = self._blank_infos()

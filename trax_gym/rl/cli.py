@@ -28,6 +28,12 @@ def add_train_parser(sub) -> None:
     p.add_argument("--out", help="run folder (default: runs/<algo>-<target>-<seed>-<time>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--subprocess", action="store_true", help="one process per env (SubprocVecEnv)")
+    p.add_argument(
+        "--dummy-vec",
+        action="store_true",
+        help="a DummyVecEnv of Python envs instead of the one-process vector env "
+        "(the same episodes, slower)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=run_train)
     e = sub.add_parser(
@@ -71,7 +77,7 @@ def _run_train(args: argparse.Namespace) -> int:
     if args.resume:
         if not args.out:
             raise SystemExit("--resume needs --out RUN_FOLDER")
-        folder = train(args.out, resume=True, progress=not args.no_progress)
+        folder = train(args.out, resume=True, progress=not args.no_progress, dummy=args.dummy_vec)
     else:
         if bool(args.scenario) == bool(args.ladder):
             raise SystemExit("give --scenario NAME (repeatable) or --ladder")
@@ -85,7 +91,13 @@ def _run_train(args: argparse.Namespace) -> int:
             args.algo, target, hyperparameters=args.hyperparameters, overrides=overrides
         )
         out = args.out or time.strftime(f"runs/{args.algo}-{config.key}-{args.seed}-%Y%m%d-%H%M%S")
-        folder = train(out, config, progress=not args.no_progress, subprocess=args.subprocess)
+        folder = train(
+            out,
+            config,
+            progress=not args.no_progress,
+            subprocess=args.subprocess,
+            dummy=args.dummy_vec,
+        )
     print(f"policy: {Path(folder) / 'model.zip'}  (card: policy.yaml; run: run.yaml)")
     print(f"benchmark it: trax-gym benchmark --agents policy:{folder} --scenario NAME")
     return 0

@@ -195,11 +195,46 @@ class _Factory:
         return self.cls(**self.kwargs)
 
 
-def make_vec_env(config: TrainConfig, *, subprocess: bool = False, scenarios=None, n=None):
+def uses_vector_env(config: TrainConfig, *, subprocess: bool = False, scenarios=None) -> bool:
+    """Whether the training envs are the one-process vector env (:mod:`trax_gym.rl.vec`): for a
+    single scenario (not a mix, not the ladder), unless one process per env is asked for."""
+    return (
+        scenarios is None
+        and not subprocess
+        and len(config.target) == 1
+        and (config.target != (LADDER,))
+    )
+
+
+def make_vec_env(
+    config: TrainConfig,
+    *,
+    subprocess: bool = False,
+    scenarios=None,
+    n=None,
+    dummy: bool = False,
+):
+    """The training envs (or, with ``scenarios``, the evaluation envs), monitored.
+
+    One scenario trains on :class:`~trax_gym.rl.vec.SB3VecEnv` (n chairs in one vector env,
+    the very episodes of the DummyVecEnv stack, faster); mixes, the ladder, ``subprocess`` and
+    ``dummy`` use a DummyVecEnv (SubprocVecEnv) of ScenarioMix envs.
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    factory = make_env_factory(config, scenarios)
     n = n or config.n_envs
+    if not dummy and uses_vector_env(config, subprocess=subprocess, scenarios=scenarios):
+        from trax_gym.rl.vec import make_sb3_vec
+
+        inner = make_sb3_vec(
+            config.target[0],
+            n,
+            action_low=config.action_low,
+            action_high=config.action_high,
+            observation=config.observation,
+        )
+        return VecMonitor(inner, info_keywords=("is_success",))
+    factory = make_env_factory(config, scenarios)
     vec_cls = SubprocVecEnv if subprocess and n > 1 else DummyVecEnv
     venv = VecMonitor(vec_cls([factory] * n), info_keywords=("is_success",))
     return venv
@@ -236,12 +271,15 @@ def train(
     resume: bool = False,
     progress: bool = True,
     subprocess: bool = False,
+    dummy: bool = False,
     command: str | None = None,
 ) -> Path:
     """Train (or, with ``resume``, continue) the run in ``run_dir``; returns the policy folder.
 
     A new run refuses a folder that already holds one; ``resume`` reads the configuration from
-    the folder's ``run.yaml`` and continues from the newest checkpoint.
+    the folder's ``run.yaml`` and continues from the newest checkpoint. A single scenario
+    trains on the one-process vector env unless ``dummy`` (the DummyVecEnv stack, which gives
+    the same episodes) or ``subprocess`` (see :func:`make_vec_env`).
     """
     import torch
 
@@ -275,7 +313,7 @@ def train(
         }
         _write_yaml(run_file, record)
     torch.set_num_threads(config.torch_threads)
-    venv = make_vec_env(config, subprocess=subprocess)
+    venv = make_vec_env(config, subprocess=subprocess, dummy=dummy)
     eval_env = make_vec_env(config, scenarios=config.evaluation(), n=1)
     tb = _tensorboard_dir(run_dir)
     checkpoint = latest_checkpoint(run_dir) if resume else None

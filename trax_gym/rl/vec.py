@@ -32,8 +32,13 @@ from trax_gym.agents.base import Prior
 from trax_gym.envs.vector import TraxVectorEnv
 from trax_gym.maps.path import segment_frame_core, switch_segment_core
 from trax_gym.rl.envs import DEFAULT_ACTION_HIGH, DEFAULT_ACTION_LOW
-from trax_gym.rl.observation import CHECKPOINT_SCALE, LASER_SCALE, REMAINING_SCALE, SECTORS
-from trax_gym.rl.observation import LearningObservation
+from trax_gym.rl.observation import (
+    CHECKPOINT_SCALE,
+    LASER_SCALE,
+    REMAINING_SCALE,
+    SECTORS,
+    LearningObservation,
+)
 
 
 @njit(cache=True)
@@ -297,7 +302,7 @@ class SB3VecEnv(VecEnv):
     ) -> list[bool]:
         """No gymnasium wrappers: the time limit and the learning observation are the vector
         env's and this adapter's own."""
-        return [False] * len(self._get_indices(indices))
+        return [False] * len(list(self._get_indices(indices)))
 
 
 def make_sb3_vec(
