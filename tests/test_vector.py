@@ -3,6 +3,8 @@ separate ``gymnasium.make`` envs with the same seeds, bit for bit, across autore
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -11,16 +13,23 @@ from gymnasium.vector import AutoresetMode
 import trax_gym
 from trax_gym.chair.base import ControlError
 from trax_gym.envs.registry import shipped_scenarios
+from trax_gym.envs.trax_env import resolve_scenario
 from trax_gym.envs.vector import TraxVectorEnv
+from trax_gym.scenarios import Scenario
 
 
-def drive_both(name: str, n: int, steps: int, seeds, *, limit: int | None = None, seed=0):
+def drive_both(name, n: int, steps: int, seeds, *, limit: int | None = None, seed=0):
     """Step make_vec and n gymnasium.make envs with the same random actions (some outside the
     action box); assert every observation, reward, termination and truncation equal; return
-    (ends, terminations, truncations, successes)."""
+    counts of the ends, terminations, truncations and successes. ``name``: a registered
+    scenario's name or a Scenario."""
     kwargs = {} if limit is None else {"max_episode_steps": limit}
     venv = trax_gym.make_vec(name, n, **kwargs)
-    envs = [gym.make(f"trax_gym/{name}-v0", **kwargs) for _ in range(n)]
+    if isinstance(name, Scenario):
+        kwargs.setdefault("max_episode_steps", name.max_episode_steps)
+        envs = [gym.make("trax_gym/Scenario-v0", scenario=name, **kwargs) for _ in range(n)]
+    else:
+        envs = [gym.make(f"trax_gym/{name}-v0", **kwargs) for _ in range(n)]
     obs, infos = venv.reset(seed=seeds)
     for i, env in enumerate(envs):
         o, info = env.reset(seed=seeds[i])
@@ -66,6 +75,17 @@ def test_make_vec_gives_the_episodes_of_separate_envs_bit_for_bit():
     env's one compiled call for the scans, observations and rewards equals TraxEnv's path."""
     counts = drive_both("ChairsInCorridor", 3, 160, [5, 17, 40])
     assert counts["terminated"] >= 3  # autoresets happened, after contacts
+
+
+def test_pushed_obstacles_are_scanned_where_they_are_now():
+    """Movable obstacles: their outlines move with pymunk's steps, gathered again each step."""
+    base = resolve_scenario("ChairsInCorridor")
+    assert base.random_obstacles is not None
+    scenario = dataclasses.replace(
+        base, random_obstacles=dataclasses.replace(base.random_obstacles, movable=True)
+    )
+    counts = drive_both(scenario, 2, 120, [5, 40], seed=2)
+    assert counts["ends"] >= 1
 
 
 def test_the_time_limit_truncates_as_gymnasium_make_does():

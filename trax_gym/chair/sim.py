@@ -21,16 +21,27 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from trax_gym.chair.base import Chair, SensorFrame, validate_controls
 from trax_gym.config import ConfigError
 from trax_gym.maps.grid_map import GridMap
 from trax_gym.models.controller import DriveDraw, PermobilController
-from trax_gym.models.kinematics import tricycle_step
+from trax_gym.models.kinematics import arc_core, tricycle_increment
 from trax_gym.sim.encoders import encoder_odometry_kernel, encoder_parameters
 from trax_gym.sim.laser import Laser
 from trax_gym.sim.world import Contact, Obstacle, World
 from trax_gym.vehicle.profile import VehicleProfile
+
+
+@njit(cache=True)
+def tricycle_displacements(v, phi, wheelbase, dt, out):
+    """Body-frame displacement (dx, dy, dθ) of each tick's tricycle arc (2.15)–(2.16) from
+    speeds v [n] and steering angles φ [n] into ``out`` [n, 3]: ``tricycle_step`` from the
+    origin, in one compiled call (the same arithmetic, without a ufunc's dispatch)."""
+    for k in range(v.shape[0]):
+        s, dtheta = tricycle_increment(v[k], phi[k], wheelbase, dt)
+        out[k, 0], out[k, 1], out[k, 2] = arc_core(0.0, 0.0, 0.0, s, dtheta)
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,7 +98,7 @@ class SimChair(Chair):
         self._v = np.empty(self._n_physics)
         self._phi = np.empty(self._n_physics)
         self._poses = np.empty((self._n_physics + 1, 3))
-        self._zero_poses = np.zeros((self._n_physics, 3))
+        self._disp = np.empty((self._n_physics, 3))
         self._no_slip = np.zeros((0, 2))
         self._u = (0.0, 0.0)
         self._rng_drive: np.random.Generator | None = None
@@ -147,9 +158,8 @@ class SimChair(Chair):
             u1, u2, n, float(self._rng_drive.standard_normal()), self._v, self._phi
         )
         # Body-frame displacement of each tick's tricycle arc (2.15)–(2.16).
-        disp = tricycle_step(
-            self._zero_poses, self._v, self._phi, self.profile.geometry.wheelbase, dt
-        )
+        disp = self._disp
+        tricycle_displacements(self._v, self._phi, self.profile.geometry.wheelbase, dt, disp)
         world, poses = self.world, self._poses
         n_contacts = len(world.contacts)
         world.advance(disp, dt, poses)

@@ -258,6 +258,8 @@ class TraxVectorEnv(VectorEnv):
             for key, box in self.single_observation_space.items()  # type: ignore[attr-defined]
         }
         self._starts = np.zeros(n + 1, dtype=np.int64), np.zeros(n + 1, dtype=np.int64)
+        self._outlines: list[np.ndarray] | None = None
+        self._movable = np.zeros(n, dtype=np.bool_)
         self._no_obstacles = np.zeros((0, 3)), np.zeros((0, 4))
         self._closed = False
 
@@ -302,7 +304,7 @@ class TraxVectorEnv(VectorEnv):
         # The clamp of TraxEnv.step (min/max of float64, elementwise the same).
         u = np.minimum(np.maximum(a, self._u_lo), self._u_hi).tolist()
         true, odom, velocity, contact = self._true, self._odom, self._velocity, self._contact
-        circles, segments = [], []
+        normals, uniforms = self._normals, self._uniforms
         for i, chair in enumerate(self.chairs):
             u1, u2 = u[i]
             chair.apply_controls(u1, u2)
@@ -310,13 +312,14 @@ class TraxVectorEnv(VectorEnv):
             true[i] = chair.world.chair_pose
             odom[i] = chair.odometry_pose
             contact[i] = bool(chair.period_contacts)
-            normals, uniforms = chair.laser.noise_rows()
-            self._normals[i] = normals
-            self._uniforms[i] = uniforms
-            c, s = chair.world.obstacle_geometry()
-            circles.append(c)
-            segments.append(s)
-        all_circles, all_segments = self._obstacles(circles, segments)
+            normals[i], uniforms[i] = chair.laser.noise_rows()
+        # The obstacles' outlines: gathered again only after a reset, or each step where one
+        # can be pushed (fixed ones keep their arrays and values from the reset on).
+        if self._outlines is None or self._movable.any():
+            self._outlines = self._obstacles(
+                [chair.world.obstacle_geometry() for chair in self.chairs]
+            )
+        all_circles, all_segments = self._outlines
         laser, spec = self._laser, self._laser.spec
         obs = self._obs
         rewards = np.empty(n)
@@ -420,6 +423,8 @@ class TraxVectorEnv(VectorEnv):
         self._true_segment[i] = env._true_segment
         self._progress[i] = env._progress
         self._elapsed[i] = 0
+        self._outlines = None
+        self._movable[i] = any(ob.movable for ob in self.chairs[i].world.obstacles)
         for key in INFO_KEYS:
             infos[key][i] = info[key]
         infos["true_pose"][i] = info["true_pose"]
@@ -468,9 +473,11 @@ class TraxVectorEnv(VectorEnv):
             infos["reward_terms"][f"_{name}"] = mask
         return infos
 
-    def _obstacles(self, circles: list[np.ndarray], segments: list[np.ndarray]):
-        """All chairs' obstacle outlines in two arrays, with each chair's first rows."""
+    def _obstacles(self, geometry: list[tuple[np.ndarray, np.ndarray]]):
+        """All chairs' obstacle outlines (circles, segments) in two arrays, with each chair's
+        first rows in ``_starts``."""
         out = []
+        circles, segments = [g[0] for g in geometry], [g[1] for g in geometry]
         for parts, start, empty in zip((circles, segments), self._starts, self._no_obstacles):
             counts = [p.shape[0] for p in parts]
             if not any(counts):
