@@ -33,6 +33,7 @@ spec whose probe draw (seed 0) of its high count places fewer than its low count
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import weakref
@@ -181,6 +182,8 @@ class Scenario:
         n = int(rng.integers(spec.count[0], spec.count[1] + 1))
         placed: list[Obstacle] = []
         start_pts = _start_points(self)
+        along = _along_table(self)
+        (scx, scy), start_radius = _start_circle(self)
         goal = self.path.checkpoints[-1]
         box = spec.kind == "box"
         for _ in range(50 * max(n, 1)):
@@ -191,7 +194,7 @@ class Scenario:
             size = rng.uniform(*spec.size)
             if abs(off) < spec.min_offset:
                 continue
-            x, y, heading = point_along(self.path, s)
+            x, y, heading = _point_along(along, s)
             x, y = x - off * math.sin(heading), y + off * math.cos(heading)
             yaw = rng.uniform(-math.pi, math.pi)
             reach = 0.5 * size * (math.sqrt(2.0) if box else 1.0)
@@ -199,7 +202,12 @@ class Scenario:
                 continue
             if any(math.hypot(x - o.x, y - o.y) < reach + _reach(o) + spec.spacing for o in placed):
                 continue
-            if np.min(np.hypot(*(start_pts - [x, y]).T)) < reach + spec.keep_clear:
+            # The start footprint: no point of it is nearer than the distance to the circle
+            # around it; only a candidate that comes close enough is tested point by point.
+            near = reach + spec.keep_clear
+            if math.hypot(x - scx, y - scy) - start_radius <= near + 1e-9 and (
+                np.min(np.hypot(*(start_pts - [x, y]).T)) < near
+            ):
                 continue
             if box:
                 ob = Obstacle(
@@ -222,6 +230,47 @@ def _start_points(scenario: Scenario) -> np.ndarray:
     if pts is None:
         pts = _START_POINTS[scenario] = footprint_points(scenario.profile, scenario.start)
     return pts
+
+
+def _start_circle(scenario: Scenario) -> tuple[tuple[float, float], float]:
+    """A circle around the start footprint's outline points: (centre, radius) [m]."""
+    circle = _START_CIRCLES.get(scenario)
+    if circle is None:
+        pts = _start_points(scenario)
+        centre = pts.mean(axis=0)
+        radius = float(np.max(np.hypot(*(pts - centre).T)))
+        circle = _START_CIRCLES[scenario] = ((float(centre[0]), float(centre[1])), radius)
+    return circle
+
+
+_START_CIRCLES: weakref.WeakKeyDictionary[Scenario, tuple] = weakref.WeakKeyDictionary()
+_ALONG: weakref.WeakKeyDictionary[Scenario, tuple] = weakref.WeakKeyDictionary()
+
+
+def _along_table(scenario: Scenario) -> tuple[list[float], list[float], list[float], list]:
+    """What :func:`point_along` derives from the path, as plain floats (once per scenario):
+    the segments' end distances, lengths and headings, and the checkpoint centres."""
+    table = _ALONG.get(scenario)
+    if table is None:
+        path = scenario.path
+        table = _ALONG[scenario] = (
+            np.cumsum(path.segment_lengths).tolist(),
+            np.asarray(path.segment_lengths, dtype=float).tolist(),
+            np.asarray(path.theta_ref, dtype=float).tolist(),
+            np.asarray(path.points, dtype=float).tolist(),
+        )
+    return table
+
+
+def _point_along(table, s: float) -> tuple[float, float, float]:
+    """:func:`point_along` from :func:`_along_table`'s floats: the same arithmetic, the same
+    result to the bit, without an array sum and search per call."""
+    ends, lengths, theta, points = table
+    i = min(bisect.bisect_left(ends, s), len(ends) - 1)
+    into = s - (ends[i] - lengths[i])
+    th = theta[i]
+    p = points[i]
+    return p[0] + into * math.cos(th), p[1] + into * math.sin(th), th
 
 
 _FIELD_SLACK = math.sqrt(2.0) - 0.5
