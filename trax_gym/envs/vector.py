@@ -244,8 +244,6 @@ class TraxVectorEnv(VectorEnv):
         self._progress = np.zeros(n)
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._true = np.empty((n, 3))
-        self._odom = np.empty((n, 3))
-        self._velocity = np.empty((n, 2))
         self._contact = np.zeros(n, dtype=np.bool_)
         self._normals = np.empty((n, beams), dtype=np.float32)
         self._uniforms = np.empty((n, beams), dtype=np.float32)
@@ -303,16 +301,23 @@ class TraxVectorEnv(VectorEnv):
             validate_controls(a[bad, 0], a[bad, 1])
         # The clamp of TraxEnv.step (min/max of float64, elementwise the same).
         u = np.minimum(np.maximum(a, self._u_lo), self._u_hi).tolist()
-        true, odom, velocity, contact = self._true, self._odom, self._velocity, self._contact
-        normals, uniforms = self._normals, self._uniforms
+        rows: tuple[list[Any], ...] = ([], [], [], [], [], [])
+        velocities, poses, odometry, contacts, normals, uniforms = rows
         for i, chair in enumerate(self.chairs):
             u1, u2 = u[i]
             chair.apply_controls(u1, u2)
-            velocity[i] = chair.advance_world()
-            true[i] = chair.world.chair_pose
-            odom[i] = chair.odometry_pose
-            contact[i] = bool(chair.period_contacts)
-            normals[i], uniforms[i] = chair.laser.noise_rows()
+            velocities.append(chair.advance_world())
+            poses.append(chair.world.chair_pose)
+            odometry.append(chair.odometry_pose)
+            contacts.append(bool(chair.period_contacts))
+            noise = chair.laser.noise_rows()
+            normals.append(noise[0])
+            uniforms.append(noise[1])
+        # One stacking call per quantity (not n row copies); the kernel reads these.
+        self._true = true = np.array(poses)
+        velocity, odom = np.array(velocities), np.array(odometry)
+        self._contact = contact = np.array(contacts, dtype=np.bool_)
+        self._normals, self._uniforms = np.array(normals), np.array(uniforms)
         # The obstacles' outlines: gathered again only after a reset, or each step where one
         # can be pushed (fixed ones keep their arrays and values from the reset on).
         if self._outlines is None or self._movable.any():
