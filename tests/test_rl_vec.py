@@ -100,3 +100,43 @@ def test_train_uses_the_vector_env_for_one_scenario_only():
     assert not uses_vector_env(small_config(target=("StraightCorridor", "LTurn")))
     assert not uses_vector_env(small_config(target=("ladder",)))
     assert not uses_vector_env(small_config(), scenarios=["LTurn"])  # evaluation
+
+
+def test_dict_observations_are_the_raw_ones_unflattened_and_train_a_multi_input_ppo():
+    """``dict``: TraxEnv's own observations (SB3's dict of arrays, terminal ones as dicts),
+    the values the ``raw`` adapter — equal to the DummyVecEnv stack above — flattens."""
+    from stable_baselines3 import PPO
+
+    raw, named = (
+        make_sb3_vec("LTurn", 2, observation="raw"),
+        make_sb3_vec("LTurn", 2, observation="dict"),
+    )
+    assert named.observation_space == named.venv.single_observation_space
+    keys = list(named.observation_space.spaces)
+
+    def flat(obs):
+        return np.concatenate([np.asarray(obs[k]).reshape(obs[k].shape[0], -1) for k in keys], 1)
+
+    raw.seed(4)
+    named.seed(4)
+    assert np.array_equal(raw.reset(), flat(named.reset()))
+    ends = 0
+    for k in range(120):
+        if k % 15 == 0:
+            steer = np.full(2, 1.3 if k % 30 else -1.3)
+        actions = np.column_stack((np.ones(2), steer)).astype(np.float32)
+        raw.step_async(actions)
+        named.step_async(actions)
+        o1, r1, d1, i1 = raw.step_wait()
+        o2, r2, d2, i2 = named.step_wait()
+        assert np.array_equal(o1, flat(o2)) and np.array_equal(r1, r2) and np.array_equal(d1, d2)
+        for i in np.flatnonzero(d1):
+            ends += 1
+            final = {key: value[None] for key, value in i2[i]["terminal_observation"].items()}
+            assert np.array_equal(i1[i]["terminal_observation"], flat(final)[0])
+    assert ends >= 1
+    model = PPO("MultiInputPolicy", named, n_steps=16, batch_size=16, n_epochs=1, device="cpu")
+    model.learn(32)
+    assert model.num_timesteps >= 32
+    with pytest.raises(ValueError, match="unknown observation 'v9'"):
+        make_sb3_vec("LTurn", 1, observation="v9")

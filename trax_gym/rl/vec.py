@@ -101,13 +101,18 @@ def v1_kernel(
             out[i, 30 + k] = 2.0 * (last_command[i, k] - low[k]) / (high[k] - low[k]) - 1.0
 
 
+OBSERVATIONS = ("v1", "raw", "dict")
+"""What the adapter's observations are: the learning vectors ``v1`` and ``raw``
+(:mod:`trax_gym.rl.observation`), or ``dict``, TraxEnv's own Dict (for ``MultiInputPolicy``)."""
+
+
 class SB3VecEnv(VecEnv):
     """n chairs of one scenario for stable-baselines3 (see the module).
 
     ``venv``: a :class:`TraxVectorEnv` (its ``reseed`` is taken over); ``action_low`` /
-    ``action_high``: the policy's action box in chair units; ``observation``: ``v1`` or
-    ``raw`` (:mod:`trax_gym.rl.observation`); ``name``: the scenario's name in the infos
-    (``info["scenario"]``, as ScenarioMix writes it).
+    ``action_high``: the policy's action box in chair units (the actions are in [−1, 1]² in
+    every case); ``observation``: one of :data:`OBSERVATIONS`; ``name``: the scenario's name
+    in the infos (``info["scenario"]``, as ScenarioMix writes it).
     """
 
     def __init__(
@@ -132,11 +137,18 @@ class SB3VecEnv(VecEnv):
             raise ValueError("action_high must exceed action_low in both components")
         scenario = venv.scenario
         self.name = name or scenario.name
+        if observation not in OBSERVATIONS:
+            raise ValueError(f"unknown observation {observation!r}; known: {OBSERVATIONS}")
+        self.observation = observation
         self.features = LearningObservation(
-            Prior.from_scenario(scenario), self.low, self.high, observation
+            Prior.from_scenario(scenario),
+            self.low,
+            self.high,
+            "v1" if observation == "dict" else observation,
         )
         n = venv.num_envs
-        super().__init__(n, self.features.space, spaces.Box(-1.0, 1.0, (2,), np.float32))
+        space = venv.single_observation_space if observation == "dict" else self.features.space
+        super().__init__(n, space, spaces.Box(-1.0, 1.0, (2,), np.float32))
         path = scenario.path
         self._frames = np.ascontiguousarray(path.frames)
         self._circles = np.ascontiguousarray(path.circles)
@@ -149,7 +161,13 @@ class SB3VecEnv(VecEnv):
         self._first_command = np.array([self.low[0], 0.5 * (self.low[1] + self.high[1])])
         self._segment = np.zeros(n, dtype=np.int64)
         self._last_command = np.tile(self._first_command, (n, 1))
-        self._out = np.zeros((n, 32), dtype=np.float32)
+        self._out: np.ndarray | dict[str, np.ndarray]
+        if observation == "dict":
+            self._out = {key: value.copy() for key, value in venv._obs.items()}
+        else:
+            shape = self.observation_space.shape
+            assert shape is not None
+            self._out = np.zeros((n, *shape), dtype=np.float32)
         self._all = np.arange(n, dtype=np.int64)
         self._mix: list[np.random.Generator | None] = [None] * n
         self._actions: np.ndarray | None = None
@@ -169,10 +187,16 @@ class SB3VecEnv(VecEnv):
     # -- observations ------------------------------------------------------------------------------
 
     def _observe(self, rows: np.ndarray, obs: dict[str, np.ndarray]) -> None:
-        if self.features.version == "raw":
+        """The observations of the envs in ``rows`` from the vector env's, into ``_out``."""
+        out = self._out
+        if isinstance(out, dict):
+            for key, value in out.items():
+                value[rows] = obs[key][rows]
+            return
+        if self.observation == "raw":
             raw = self.features._raw_space
             for i in rows.tolist():
-                self._out_raw[i] = np.concatenate([obs[key][i].ravel() for key in raw.spaces])
+                out[i] = np.concatenate([obs[key][i].ravel() for key in raw.spaces])
             return
         v1_kernel(
             rows,
@@ -191,18 +215,22 @@ class SB3VecEnv(VecEnv):
             self.high,
             self._last_command,
             self._segment,
-            self._out,
+            out,
         )
 
-    @property
-    def _buffer(self) -> np.ndarray:
-        if self.features.version == "raw":
-            if not hasattr(self, "_out_raw"):
-                shape = self.observation_space.shape
-                assert shape is not None
-                self._out_raw = np.zeros((self.num_envs, *shape), dtype=np.float32)
-            return self._out_raw
-        return self._out
+    def _emit(self):
+        """A copy of all observations (an array, or SB3's dict of arrays)."""
+        out = self._out
+        if isinstance(out, dict):
+            return {key: value.copy() for key, value in out.items()}
+        return out.copy()
+
+    def _row(self, i: int):
+        """A copy of env i's observation."""
+        out = self._out
+        if isinstance(out, dict):
+            return {key: value[i].copy() for key, value in out.items()}
+        return out[i].copy()
 
     # -- VecEnv API --------------------------------------------------------------------------------
 
@@ -216,7 +244,6 @@ class SB3VecEnv(VecEnv):
         obs, infos = self.venv.reset(seed=env_seeds)
         self._segment[:] = 0
         self._last_command[:] = self._first_command
-        buffer = self._buffer
         self._observe(self._all, obs)
         self.reset_infos = [
             {"is_success": bool(infos["is_success"][i]), "scenario": self.name}
@@ -224,7 +251,7 @@ class SB3VecEnv(VecEnv):
         ]
         self._reset_seeds()
         self._reset_options()
-        return buffer.copy()
+        return self._emit()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -241,7 +268,6 @@ class SB3VecEnv(VecEnv):
         self._last_command[:] = commands
         dones = terminated | truncated
         ended = np.flatnonzero(dones)
-        buffer = self._buffer
         if ended.size:
             final = infos["final_obs"]
             before = {key: value.copy() for key, value in obs.items()}
@@ -249,7 +275,7 @@ class SB3VecEnv(VecEnv):
                 for key, value in final[i].items():
                     before[key][i] = value
             self._observe(self._all, before)
-            terminal = {i: buffer[i].copy() for i in ended.tolist()}
+            terminal = {i: self._row(i) for i in ended.tolist()}
             self._segment[ended] = 0
             self._last_command[ended] = self._first_command
             self._observe(ended, obs)
@@ -269,7 +295,7 @@ class SB3VecEnv(VecEnv):
             out[i]["is_success"] = bool(infos["final_info"]["is_success"][i])
             out[i]["terminal_observation"] = terminal[i]
             self.reset_infos[i] = {"is_success": bool(success[i]), "scenario": self.name}
-        return buffer.copy(), rewards.astype(np.float32), dones, out
+        return self._emit(), rewards.astype(np.float32), dones, out
 
     def close(self) -> None:
         self.venv.close()
