@@ -111,8 +111,9 @@ def step_kernel(
     segment switched (§5.2); the observation's pose, velocity, laser and path features (the
     path's third feature, the distance to the segment's end, is left to the caller with the
     clamped odometry position in ``clamped`` — see the module's notes); progress, cross-track
-    and collision terms and their sum. ``bounds`` [12]: x_lo, y_lo, x_hi, y_hi of the pose,
-    then the four path features' lows and their highs (the observation box's float32 values).
+    and collision terms and their sum. ``bounds`` [14]: x_lo, y_lo, x_hi, y_hi of the pose,
+    the four path features' lows and their highs (the observation box's float32 values), then
+    the clip of |V| and of |κ| (``VELOCITY_LIMITS``).
     """
     n = true_poses.shape[0]
     res, map_x, map_y, map_cos, map_sin = frame[0], frame[1], frame[2], frame[3], frame[4]
@@ -157,8 +158,8 @@ def step_kernel(
         _, dl = segment_frame_core(path_frames, seg, ox, oy)
         nxt = theta_ref[min(seg + 1, n_segments - 1)]
         obs_pose[i, 0], obs_pose[i, 1], obs_pose[i, 2] = ox, oy, oth
-        obs_velocity[i, 0] = min(max(v, -4.0), 4.0)
-        obs_velocity[i, 1] = min(max(kappa, -5.0), 5.0)
+        obs_velocity[i, 0] = min(max(v, -bounds[12]), bounds[12])
+        obs_velocity[i, 1] = min(max(kappa, -bounds[13]), bounds[13])
         obs_path[i, 0] = min(max(dl, bounds[4]), bounds[8])
         obs_path[i, 1] = min(max(wrap_core(oth - theta_ref[seg]), bounds[5]), bounds[9])
         obs_path[i, 3] = min(max(wrap_core(nxt - oth), bounds[7]), bounds[11])
@@ -196,7 +197,13 @@ class TraxVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         reseed: Callable[[int], int | None] | None = None,
     ):
-        from trax_gym.envs.trax_env import U1_RANGE, U2_RANGE, TraxEnv, resolve_scenario
+        from trax_gym.envs.trax_env import (
+            U1_RANGE,
+            U2_RANGE,
+            VELOCITY_LIMITS,
+            TraxEnv,
+            resolve_scenario,
+        )
 
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool):
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -229,7 +236,9 @@ class TraxVectorEnv(VectorEnv):
         self._theta_ref = np.ascontiguousarray(path.theta_ref, dtype=float)
         (x_lo, y_lo), (x_hi, y_hi) = first._pose_bounds
         lows, highs = first._path_bounds
-        self._bounds = np.array([x_lo, y_lo, x_hi, y_hi, *lows, *highs], dtype=float)
+        self._bounds = np.array(
+            [x_lo, y_lo, x_hi, y_hi, *lows, *highs, *VELOCITY_LIMITS], dtype=float
+        )
         self._ends = [(cp.x, cp.y) for cp in path.checkpoints[1:]]
         goal = path.checkpoints[-1]
         self._goal = (goal.x, goal.y, goal.radius, path.n_segments - 1)
