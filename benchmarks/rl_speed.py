@@ -11,7 +11,10 @@ learning alone costs; the ratio ours / CartPole is the share of that speed we ke
 of issue 14: ≥ 0.7). Also timed, unless ``--no-dummy``: the old DummyVecEnv stack of our env
 (``--dummy-vec``). The contenders take turns in every round (``--steps`` env steps each,
 after one warm-up round); prints each one's median fps, the ratio of the medians and the
-median of the per-round ratios, and one JSON line last.
+median of the per-round ratios, and one JSON line last. Each figure is given twice: per second
+of wall time, and per second of the process's CPU time (one torch and one numba thread, so
+this is the work alone — on a machine shared with other jobs, wall time also counts the waits
+for a core).
 """
 
 from __future__ import annotations
@@ -52,37 +55,47 @@ def main() -> None:
     cartpole = VecMonitor(DummyVecEnv([cartpole_env] * config.n_envs))
     contenders["cartpole"] = make_model(config, cartpole, None)
     fps: dict[str, list[float]] = {name: [] for name in contenders}
+    cpu_fps: dict[str, list[float]] = {name: [] for name in contenders}
     for model in contenders.values():  # warm-up: compiled kernels, torch's first calls
         model.learn(args.steps)
     for k in range(args.rounds):
         for name, model in contenders.items():
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             done = model.num_timesteps
             model.learn(args.steps, reset_num_timesteps=False)
-            fps[name].append((model.num_timesteps - done) / (time.perf_counter() - start))
+            steps = model.num_timesteps - done
+            fps[name].append(steps / (time.perf_counter() - start))
+            cpu_fps[name].append(steps / (time.process_time() - cpu))
         print(
-            f"round {k + 1}: " + ", ".join(f"{name} {v[-1]:,.0f} fps" for name, v in fps.items()),
+            f"round {k + 1}: "
+            + ", ".join(
+                f"{name} {fps[name][-1]:,.0f} fps ({cpu_fps[name][-1]:,.0f} per CPU s)"
+                for name in contenders
+            ),
             flush=True,
         )
-    median = {name: statistics.median(v) for name, v in fps.items()}
-    ratio = median["ours"] / median["cartpole"]
-    per_round = statistics.median(a / b for a, b in zip(fps["ours"], fps["cartpole"]))
-    print(
-        f"\nPPO, {config.n_envs} envs, {args.rounds} rounds of {args.steps} steps (medians):\n"
-        f"  {args.scenario} on the vector env: {median['ours']:,.0f} fps"
-    )
-    if "ours_dummy" in median:
-        print(f"  {args.scenario} on DummyVecEnv:    {median['ours_dummy']:,.0f} fps")
-    print(f"  CartPole-v1 on DummyVecEnv:   {median['cartpole']:,.0f} fps")
-    print(f"  ratio ours / CartPole: {ratio:.2f} (per-round median {per_round:.2f}; aim >= 0.7)")
-    result = {
-        "scenario": args.scenario,
-        "fps": {name: round(v) for name, v in median.items()},
-        "ratio": round(ratio, 3),
-        "ratio_per_round": round(per_round, 3),
-    }
-    if "ours_dummy" in median:
-        result["ratio_dummy"] = round(median["ours_dummy"] / median["cartpole"], 3)
+    result: dict = {"scenario": args.scenario}
+    print(f"\nPPO, {config.n_envs} envs, {args.rounds} rounds of {args.steps} steps (medians):")
+    for clock, rates in (("wall", fps), ("cpu", cpu_fps)):
+        median = {name: statistics.median(v) for name, v in rates.items()}
+        ratio = median["ours"] / median["cartpole"]
+        per_round = statistics.median(a / b for a, b in zip(rates["ours"], rates["cartpole"]))
+        unit = "fps" if clock == "wall" else "steps per CPU second"
+        print(f"  {clock} time:")
+        print(f"    {args.scenario} on the vector env: {median['ours']:,.0f} {unit}")
+        if "ours_dummy" in median:
+            print(f"    {args.scenario} on DummyVecEnv:    {median['ours_dummy']:,.0f} {unit}")
+        print(f"    CartPole-v1 on DummyVecEnv:   {median['cartpole']:,.0f} {unit}")
+        print(
+            f"    ratio ours / CartPole: {ratio:.2f} (per-round median {per_round:.2f}; aim >= 0.7)"
+        )
+        result[clock] = {
+            "fps": {name: round(v) for name, v in median.items()},
+            "ratio": round(ratio, 3),
+            "ratio_per_round": round(per_round, 3),
+        }
+        if "ours_dummy" in median:
+            result[clock]["ratio_dummy"] = round(median["ours_dummy"] / median["cartpole"], 3)
     print(json.dumps(result))
 
 

@@ -8,7 +8,8 @@ Both run the same seeded random actions (drawn before the timed loop) with SAME_
 (order enforcing, env checker, time limit) one by one, make_vec steps the n chairs and computes
 their scans, observations and rewards in one compiled call. Each round times every contender
 once (interleaved); prints the median env steps/s (n × vector steps / s) and the speed-up per n,
-and one JSON line last.
+per second of wall time and per second of the process's CPU time (the work alone, where other
+jobs share the machine), and one JSON line last.
 """
 
 from __future__ import annotations
@@ -30,12 +31,14 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 import trax_gym
 
 
-def run(venv, actions: list[np.ndarray], seed: int) -> float:
+def run(venv, actions: list[np.ndarray], seed: int) -> tuple[float, float]:
+    """(env steps per wall second, per CPU second of this process)."""
     venv.reset(seed=seed)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for a in actions:
         venv.step(a)
-    return len(actions) * venv.num_envs / (time.perf_counter() - start)
+    steps = len(actions) * venv.num_envs
+    return steps / (time.perf_counter() - start), steps / (time.process_time() - cpu)
 
 
 def main() -> None:
@@ -57,24 +60,29 @@ def main() -> None:
     for (_, n), venv in contenders.items():
         venv.action_space.seed(int(rng.integers(2**31)))
         actions[n] = [venv.action_space.sample() for _ in range(args.steps)]
-    rates: dict[tuple[str, int], list[float]] = {key: [] for key in contenders}
+    rates: dict[tuple[str, int], list[tuple[float, float]]] = {key: [] for key in contenders}
     for key, venv in contenders.items():  # warm-up
         run(venv, actions[key[1]][:50], seed=0)
     for k in range(args.rounds):
         for key, venv in contenders.items():
             rates[key].append(run(venv, actions[key[1]], seed=k + 1))
     print(f"{args.env}: env steps/s, median of {args.rounds} rounds of {args.steps} vector steps")
-    print(f"{'n':>3}  {'make_vec':>10}  {'SyncVectorEnv':>13}  {'speed-up':>8}")
-    table = {}
+    print(f"{'':>3}  {'per wall second':^38}  {'per CPU second':^38}")
+    print(f"{'n':>3}" + f"  {'make_vec':>10}  {'SyncVectorEnv':>13}  {'speed-up':>9}" * 2)
+    table: dict[str, dict] = {}
     for n in args.sizes:
-        ours = statistics.median(rates[("make_vec", n)])
-        sync = statistics.median(rates[("SyncVectorEnv", n)])
-        print(f"{n:>3}  {ours:>10,.0f}  {sync:>13,.0f}  {ours / sync:>7.2f}x")
-        table[str(n)] = {
-            "make_vec": round(ours),
-            "sync": round(sync),
-            "speedup": round(ours / sync, 2),
-        }
+        row = f"{n:>3}"
+        table[str(n)] = {}
+        for clock, k in (("wall", 0), ("cpu", 1)):
+            ours = statistics.median(r[k] for r in rates[("make_vec", n)])
+            sync = statistics.median(r[k] for r in rates[("SyncVectorEnv", n)])
+            row += f"  {ours:>10,.0f}  {sync:>13,.0f}  {ours / sync:>8.2f}x"
+            table[str(n)][clock] = {
+                "make_vec": round(ours),
+                "sync": round(sync),
+                "speedup": round(ours / sync, 2),
+            }
+        print(row)
     for venv in contenders.values():
         venv.close()
     print(json.dumps({"env": args.env, "env_steps_per_s": table}))
