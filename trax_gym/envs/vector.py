@@ -122,6 +122,8 @@ def step_kernel(
     for i in range(n):
         x, y, th = true_poses[i, 0], true_poses[i, 1], true_poses[i, 2]
         c, s = math.cos(th), math.sin(th)
+        # The arguments of Laser._run's call, from SimChair.laser_pose's mount arithmetic: keep
+        # them in step with it (tests/test_vector.py compares the scans bit for bit).
         scan_kernel(
             occupied,
             safe,
