@@ -5,9 +5,10 @@
     trax-gym calibration-drives --profile P --out DIR [--seed N]
     trax-gym calibrate LOG... --profile P --out calibrated.yaml [--plots DIR]
     trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
-    trax-gym benchmark [--suite default|thesis|ladder|buildings|real|all] [--scenario NAME|FILE|DIR ...]
-                       [--agents a,b|policy:DIR] [--seeds 3] [--workers 2] [--out DIR]
-                       [--resume] [--reference-speed M/S]
+    trax-gym benchmark [--suite default|thesis|ladder|buildings|real|all]
+                       [--scenario NAME|FILE|DIR ...] [--agents a,b|policy:DIR] [--seeds 3]
+                       [--workers 2] [--out DIR] [--resume] [--reference-speed M/S]
+                       [--executor pool|ray] [--address HOST:PORT]
     trax-gym generate buildings --seeds 0:1000 --out DIR [--corridor-width 1.5:2.6 ...]
                                 [--workers 2]
     trax-gym train --algo ppo|sac --scenario NAME ... | --ladder [--steps N] [--out DIR]
@@ -216,7 +217,25 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument(
         "--seeds", type=int, default=3, help="episodes per agent and scenario (default: 3)"
     )
-    bench.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    bench.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes, or with --executor ray the CPUs of the local Ray or the workers "
+        "on the cluster (default: 2; on a cluster given by --address, one per CPU of it)",
+    )
+    bench.add_argument(
+        "--executor",
+        choices=["pool", "ray"],
+        default="pool",
+        help="where episodes run: pool, worker processes here; ray, Ray tasks on a local Ray or "
+        "the cluster at --address (needs the cluster extra; see docs/cluster.md) (default: pool)",
+    )
+    bench.add_argument(
+        "--address",
+        metavar="HOST:PORT",
+        help="with --executor ray: the head of a running Ray cluster (ray start --head), or "
+        "auto for the one started on this machine (default: a local Ray for this run)",
+    )
     bench.add_argument("--out", help="output folder (default: results/<date-time>)")
     bench.add_argument("--resume", action="store_true", help="complete an interrupted run in --out")
     bench.add_argument(

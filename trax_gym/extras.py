@@ -7,7 +7,7 @@ prints as one line with the install command (exit 2), never as a traceback::
 
     >>> from trax_gym.extras import EXTRAS
     >>> sorted(EXTRAS)
-    ['formats', 'render', 'rl']
+    ['cluster', 'formats', 'render', 'rl']
 """
 
 from __future__ import annotations
@@ -47,12 +47,25 @@ EXTRAS: dict[str, Extra] = {
             ("matplotlib",),
             "plots (calibration fits, ladder plot), the pygame window, video recording",
         ),
+        Extra(
+            "cluster",
+            ("ray",),
+            "--executor ray: benchmark episodes and training runs on a local or remote Ray cluster",
+        ),
     )
 }
 
 CORE_DISTRIBUTIONS = ("numpy", "gymnasium", "pymunk", "numba", "scipy", "pyyaml", "pillow")
 """Distributions whose versions every record carries, beside the package's own."""
-OPTIONAL_DISTRIBUTIONS = ("torch", "stable-baselines3", "matplotlib", "pygame", "mcap", "rosbags")
+OPTIONAL_DISTRIBUTIONS = (
+    "torch",
+    "stable-baselines3",
+    "matplotlib",
+    "pygame",
+    "mcap",
+    "rosbags",
+    "ray",
+)
 
 
 class MissingExtra(ImportError):

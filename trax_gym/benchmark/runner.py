@@ -47,6 +47,7 @@ import numpy as np
 
 from trax_gym.benchmark import metrics, tables
 from trax_gym.benchmark.difficulty import plot_difficulty
+from trax_gym.cluster import EXECUTORS, WorkerLost
 from trax_gym.extras import versions
 
 SCHEMA = 3
@@ -174,6 +175,100 @@ def _kill_workers(pool: ProcessPoolExecutor) -> None:
         proc.kill()
     for proc in processes.values():
         proc.join(timeout=2)
+
+
+def _start_file(path: Path, torn, header, loaded, agents, seeds, command, speed) -> dict:
+    """Cut off a torn last line (and say so), or write the header of a new run; returns the
+    run's header."""
+    try:
+        if torn is not None:
+            dropped = path.stat().st_size - torn
+            with path.open("r+b") as f:
+                f.truncate(torn)
+            print(
+                f"{path}: repaired a torn last line ({dropped} bytes of an unfinished record "
+                "dropped; that episode runs again)",
+                file=sys.stderr,
+            )
+        if header is None:
+            header = _header(loaded, agents, seeds, command, speed)
+            line = json.dumps(header) + "\n"
+            with path.open("w", encoding="utf-8") as f:
+                f.write(line)
+    except OSError as exc:
+        raise RunError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    return header
+
+
+def _collect(results, path: Path, total: int, records: list[dict[str, Any]]) -> None:
+    """Append each record of ``results`` to ``path`` as it arrives (flushed: a killed run keeps
+    it) and to ``records``, with a progress bar over the finished episodes."""
+    from tqdm import tqdm
+
+    try:
+        with (
+            path.open("a", encoding="utf-8") as f,
+            tqdm(total=total, desc="episodes", unit="ep", file=sys.stderr) as bar,
+        ):
+            for rec in results:
+                f.write(json.dumps(rec) + "\n")
+                f.flush()
+                records.append(rec)
+                bar.set_postfix_str(f"{rec['scenario']} {rec['agent']}: {rec['outcome']}")
+                bar.update()
+    except KeyboardInterrupt:
+        raise Interrupted(path, len(records)) from None
+    except (BrokenProcessPool, WorkerLost) as exc:
+        raise RunError(
+            f"a worker process died ({exc}); {len(records)} episodes recorded in {path}, "
+            "--resume runs the rest"
+        ) from None
+    except OSError as exc:
+        raise RunError(
+            f"{path}: cannot write ({exc.strerror or exc}); {len(records)} episodes recorded"
+        ) from None
+
+
+def _pool_results(calls: list[tuple], workers: int):
+    """(episode records as they finish, stop) on a pool of spawned worker processes; ``stop``
+    shuts the pool down, or kills its workers mid-episode when the records were not all read."""
+    import os
+
+    pool = ProcessPoolExecutor(
+        min(workers, len(calls)),
+        mp_context=get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(os.getpid(),),
+    )
+    left = [len(calls)]
+
+    def results():
+        futures = [pool.submit(_job, *call) for call in calls]
+        for fut in as_completed(futures):
+            rec = fut.result()
+            left[0] -= 1
+            yield rec
+
+    def stop() -> None:
+        if left[0] == 0:
+            pool.shutdown()
+        else:
+            _kill_workers(pool)
+
+    return results(), stop
+
+
+def _ray_results(session, calls: list[tuple], workers: int | None):
+    """(episode records as they finish, stop) on Ray actors (:mod:`trax_gym.cluster`):
+    ``workers`` of them, or one per CPU of the cluster when None; ``stop`` kills the actors."""
+    from trax_gym import cluster
+
+    size = min(workers or session.cpus(), session.cpus(), len(calls))
+    print(
+        f"ray: {size} workers on {session.nodes()} node(s), {session.cpus()} CPUs", file=sys.stderr
+    )
+    results = cluster.unordered(session, _job, calls, size)
+    return results, results.close
 
 
 def load_scenarios(specs: list[str]) -> dict[str, Any]:
@@ -358,10 +453,12 @@ def run(
     seeds: int,
     out: Path,
     *,
-    workers: int = 2,
+    workers: int | None = 2,
     resume: bool = False,
     command: str = "",
     reference_speed: float | None = None,
+    executor: str = "pool",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run what is missing, append records, write the summary and pictures; return records.
 
@@ -372,12 +469,23 @@ def run(
     (the workers killed, the records so far kept). Scenarios are keyed by their identity
     (:mod:`trax_gym.benchmark.identity`): one file under two paths runs once. OT is taken at
     ``reference_speed`` [m/s], by default each profile's top speed within the action bounds.
-    """
-    from tqdm import tqdm
 
+    ``executor`` ``pool`` runs the episodes on ``workers`` spawned processes; ``ray`` on Ray
+    (:mod:`trax_gym.cluster`): a local Ray of ``workers`` CPUs, or the cluster at ``address``
+    with ``workers`` workers (None: one per CPU of the cluster). The records do not depend on
+    the executor, and a run begun on one can be resumed on the other.
+    """
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise RunError(f"--seeds must be a whole number >= 1 (got {seeds!r})")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if executor not in EXECUTORS:
+        raise RunError(f"--executor must be one of {list(EXECUTORS)} (got {executor!r})")
+    if address is not None and executor != "ray":
+        raise RunError(f"--address {address}: needs --executor ray")
+    if workers is None and executor == "pool":
+        workers = 2
+    if workers is not None and (
+        isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    ):
         raise RunError(f"--workers must be a whole number >= 1 (got {workers!r})")
     if not scenarios:
         raise RunError("no scenarios to run")
@@ -396,71 +504,32 @@ def run(
     header, done, torn = read_run(path) if path.exists() else (None, [], None)
     if header is not None:
         _resume_check(header, want, path)
-    _prepare(out)
-    try:
-        if torn is not None:
-            dropped = path.stat().st_size - torn
-            with path.open("r+b") as f:
-                f.truncate(torn)
-            print(
-                f"{path}: repaired a torn last line ({dropped} bytes of an unfinished record "
-                "dropped; that episode runs again)",
-                file=sys.stderr,
-            )
-        if header is None:
-            header = _header(loaded, agents, seeds, command, reference_speed)
-            line = json.dumps(header) + "\n"
-            with path.open("w", encoding="utf-8") as f:
-                f.write(line)
-    except OSError as exc:
-        raise RunError(f"{path}: cannot write ({exc.strerror or exc})") from None
     order = [(s, a, i) for s in loaded for a in agents for i in range(seeds)]
     rank = {key: n for n, key in enumerate(order)}
     kept = {(r["scenario_id"], r["agent"], r["index"]): r for r in done if r["outcome"] != "error"}
     jobs = [key for key in order if key not in kept]
     records = list(kept.values())
-    if jobs:
-        import os
+    session = None
+    if executor == "ray" and jobs:  # joined before anything is written: a bad --address or
+        from trax_gym.cluster import Session  # a missing extra leaves no folder behind
 
-        pool = ProcessPoolExecutor(
-            min(workers, len(jobs)),
-            mp_context=get_context("spawn"),
-            initializer=_init_worker,
-            initargs=(os.getpid(),),
-        )
-        finished = False
-        try:
-            with (
-                path.open("a", encoding="utf-8") as f,
-                tqdm(total=len(jobs), desc="episodes", unit="ep", file=sys.stderr) as bar,
-            ):
-                futures = [
-                    pool.submit(_job, loaded[s][0], s, a, i, reference_speed) for s, a, i in jobs
-                ]
-                for fut in as_completed(futures):
-                    rec = fut.result()
-                    f.write(json.dumps(rec) + "\n")
-                    f.flush()
-                    records.append(rec)
-                    bar.set_postfix_str(f"{rec['scenario']} {rec['agent']}: {rec['outcome']}")
-                    bar.update()
-            finished = True
-        except KeyboardInterrupt:
-            raise Interrupted(path, len(records)) from None
-        except BrokenProcessPool as exc:
-            raise RunError(
-                f"a worker process died ({exc}); {len(records)} episodes recorded in {path}, "
-                "--resume runs the rest"
-            ) from None
-        except OSError as exc:
-            raise RunError(
-                f"{path}: cannot write ({exc.strerror or exc}); {len(records)} episodes recorded"
-            ) from None
-        finally:
-            if finished:
-                pool.shutdown()
+        session = Session(address, workers or 2, "--executor ray")
+    try:
+        _prepare(out)
+        header = _start_file(path, torn, header, loaded, agents, seeds, command, reference_speed)
+        if jobs:
+            calls = [(loaded[s][0], s, a, i, reference_speed) for s, a, i in jobs]
+            if session is not None:
+                results, stop = _ray_results(session, calls, workers)
             else:
-                _kill_workers(pool)
+                results, stop = _pool_results(calls, workers or 2)
+            try:
+                _collect(results, path, len(jobs), records)
+            finally:
+                stop()
+    finally:
+        if session is not None:
+            session.close()
     records = sorted(
         (r for r in records if (r["scenario_id"], r["agent"], r["index"]) in rank),
         key=lambda r: rank[(r["scenario_id"], r["agent"], r["index"])],
@@ -818,7 +887,7 @@ def _exit_interrupted(line: str) -> None:
 def _main(args) -> int:
     for option in ("seeds", "workers"):
         value = getattr(args, option)
-        if value < 1:
+        if value is not None and value < 1:
             raise RunError(f"--{option} must be a whole number >= 1 (got {value})")
     agents = agent_list(args.agents)
     scenarios = scenario_list(args.scenario) if args.scenario else suite(args.suite)
@@ -834,6 +903,8 @@ def _main(args) -> int:
         resume=args.resume,
         command=command,
         reference_speed=args.reference_speed,
+        executor=args.executor,
+        address=args.address,
     )
     print(markdown(summarise(records)))
     print(
