@@ -24,6 +24,27 @@ def add_train_parser(sub) -> None:
     p.add_argument("--steps", type=int, help="total environment steps (default: from the file)")
     p.add_argument("--envs", type=int, help="parallel environments (default: from the file)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seeds",
+        type=_seed_range,
+        metavar="START:STOP",
+        help="independent runs, one per seed START…STOP-1 (replaces --seed): each writes the "
+        "folder a run of that --seed would, <out>/seed-<k> with --out",
+    )
+    p.add_argument(
+        "--executor",
+        choices=["pool", "ray"],
+        default="pool",
+        help="with --seeds, where the runs go: pool, --workers processes here; ray, one Ray task "
+        "each on a local Ray or the cluster at --address (cluster extra; docs/cluster.md)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="with --seeds: runs at once (pool: processes; local Ray: its CPUs) (default: 1)",
+    )
+    p.add_argument("--address", metavar="HOST:PORT", help="with --executor ray: a running cluster")
     p.add_argument("--hyperparameters", help="YAML file (default: baselines/rl/<algo>.yaml)")
     p.add_argument("--out", help="run folder (default: runs/<algo>-<target>-<seed>-<time>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
@@ -39,6 +60,17 @@ def add_train_parser(sub) -> None:
     )
     e.add_argument("folder", help="policy folder (policy.yaml + model.zip)")
     e.set_defaults(handler=run_export)
+
+
+def _seed_range(text: str) -> range:
+    lo, sep, hi = text.partition(":")
+    try:
+        a, b = (int(lo), int(hi)) if sep else (int(lo), int(lo) + 1)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:STOP, got {text!r}") from None
+    if not 0 <= a < b:
+        raise argparse.ArgumentTypeError(f"expected 0 <= START < STOP, got {text!r}")
+    return range(a, b)
 
 
 def run_export(args: argparse.Namespace) -> int:
@@ -68,6 +100,8 @@ def _run_train(args: argparse.Namespace) -> int:
     require("rl", "trax-gym train")
     from trax_gym.rl.train import LADDER, resolve_config, train
 
+    if args.seeds is not None or args.executor != "pool" or args.address:
+        return _run_seeds(args)
     if args.resume:
         if not args.out:
             raise SystemExit("--resume needs --out RUN_FOLDER")
@@ -88,4 +122,59 @@ def _run_train(args: argparse.Namespace) -> int:
         folder = train(out, config, progress=not args.no_progress, subprocess=args.subprocess)
     print(f"policy: {Path(folder) / 'model.zip'}  (card: policy.yaml; run: run.yaml)")
     print(f"benchmark it: trax-gym benchmark --agents policy:{folder} --scenario NAME")
+    return 0
+
+
+def _run_seeds(args: argparse.Namespace) -> int:
+    """``--seeds A:B``: one independent run per seed, on a process pool or on Ray
+    (:func:`trax_gym.rl.train.train_seeds`)."""
+    import shlex
+    import sys
+
+    from trax_gym.rl.train import LADDER, resolve_config, train_seeds
+
+    if args.seeds is None:
+        raise SystemExit(f"--executor {args.executor} and --address go with --seeds START:STOP")
+    if args.resume:
+        raise SystemExit("--resume continues one run: --resume --out RUN_FOLDER, without --seeds")
+    if args.address and args.executor != "ray":
+        raise SystemExit(f"--address {args.address}: needs --executor ray")
+    if args.workers < 1:
+        raise SystemExit(f"--workers must be a whole number >= 1 (got {args.workers})")
+    if bool(args.scenario) == bool(args.ladder):
+        raise SystemExit("give --scenario NAME (repeatable) or --ladder")
+    target = [LADDER] if args.ladder else list(args.scenario)
+    configs = []
+    for seed in args.seeds:
+        overrides = {"seed": seed}
+        if args.steps is not None:
+            overrides["total_timesteps"] = args.steps
+        if args.envs is not None:
+            overrides["n_envs"] = args.envs
+        configs.append(
+            resolve_config(
+                args.algo, target, hyperparameters=args.hyperparameters, overrides=overrides
+            )
+        )
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    folders = [
+        Path(args.out) / f"seed-{c.seed}"
+        if args.out
+        else Path(f"runs/{args.algo}-{c.key}-{c.seed}-{stamp}")
+        for c in configs
+    ]
+    command = shlex.join(["trax-gym", *sys.argv[1:]])
+    done = train_seeds(
+        folders,
+        configs,
+        executor=args.executor,
+        workers=args.workers,
+        address=args.address,
+        subprocess=args.subprocess,
+        progress=not args.no_progress,
+        command=command,
+    )
+    for folder in done:
+        print(f"policy: {folder / 'model.zip'}")
+    print(f"benchmark them: trax-gym benchmark --agents policy:{done[0]},… --scenario NAME")
     return 0

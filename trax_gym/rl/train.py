@@ -344,3 +344,80 @@ def write_policy_card(run_dir: Path, config: TrainConfig, record: dict[str, Any]
         "config": to_mapping(config),
     }
     _write_yaml(run_dir / POLICY_FILE, card)
+
+
+def _train_one(run_dir: str, config: TrainConfig, subprocess: bool, command: str) -> str:
+    """One run of :func:`train_seeds` in a worker process (a pool's or a Ray worker's)."""
+    return str(train(run_dir, config, progress=False, subprocess=subprocess, command=command))
+
+
+def train_seeds(
+    folders: list[Path],
+    configs: list[TrainConfig],
+    *,
+    executor: str = "pool",
+    workers: int = 1,
+    address: str | None = None,
+    subprocess: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+) -> list[Path]:
+    """Independent runs (typically one configuration over several seeds), ``folders[k]`` written
+    by ``configs[k]`` exactly as :func:`train` run on its own writes it; returns the folders.
+
+    ``executor`` ``pool`` runs ``workers`` of them at once in spawned processes (one: one after
+    another, here); ``ray`` runs each as one Ray task (:mod:`trax_gym.cluster`), as many at once
+    as the local Ray of ``workers`` CPUs, or the cluster at ``address``, has CPUs for (a run
+    takes ``torch_threads`` CPUs, or ``n_envs`` with ``subprocess``). On a cluster the node that
+    trains a run writes its folder: give folders on a filesystem every node sees. Everything is
+    checked before any run starts; a progress bar counts the finished runs.
+    """
+    from tqdm import tqdm
+
+    from trax_gym.rl.envs import check_scenarios
+
+    if len(folders) != len(configs):
+        raise ValueError(f"{len(folders)} folders for {len(configs)} configurations")
+    for config in configs:
+        ladder = config.target == (LADDER,)
+        check_scenarios([*([] if ladder else config.target), *config.evaluation()])
+    for folder in folders:
+        if (Path(folder) / "run.yaml").exists():
+            raise FileExistsError(f"{folder}: holds a run already (use --resume, or a new --out)")
+    command = command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
+    calls = [(str(f), c, subprocess, command) for f, c in zip(folders, configs)]
+    bar = tqdm(total=len(calls), desc="training runs", unit="run", disable=not progress)
+    with bar:
+        if executor == "ray":
+            from trax_gym import cluster
+
+            session = cluster.Session(address, workers, "--executor ray")
+            cpus = max(1, max((c.n_envs if subprocess else c.torch_threads) for c in configs))
+            if cpus > session.cpus():
+                session.close()
+                raise ValueError(
+                    f"a run takes {cpus} CPUs and the Ray cluster has {session.cpus()}: "
+                    "raise --workers (a local Ray's CPUs) or use fewer --envs"
+                )
+            try:
+                for k, _ in cluster.tasks(session, _train_one, calls, cpus=cpus):
+                    bar.set_postfix_str(f"seed {configs[k].seed} done")
+                    bar.update()
+            finally:
+                session.close()
+        elif executor == "pool" and workers == 1:
+            for call in calls:
+                _train_one(*call)
+                bar.update()
+        elif executor == "pool":
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+            from multiprocessing import get_context
+
+            with ProcessPoolExecutor(min(workers, len(calls)), get_context("spawn")) as pool:
+                futures = [pool.submit(_train_one, *call) for call in calls]
+                for fut in as_completed(futures):
+                    fut.result()
+                    bar.update()
+        else:
+            raise ValueError(f"executor must be 'pool' or 'ray' (got {executor!r})")
+    return [Path(f) for f in folders]
