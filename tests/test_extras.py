@@ -35,16 +35,28 @@ def test_require_names_the_extra_the_missing_module_and_the_install_command(with
         "the ppo agent needs the 'rl' extra (torch is not installed): pip install 'trax-gym[rl]'"
     )
     assert not extras.installed("rl") and extras.installed("render")
+    without("ray")
+    with pytest.raises(extras.MissingExtra, match=r"pip install 'trax-gym\[cluster\]'$"):
+        extras.require("cluster", "--executor ray")
 
 
 @pytest.mark.parametrize(
-    "argv, extra",
+    "argv, extra, hidden",
     [
-        (["train", "--scenario", "LTurn", "--steps", "64"], "rl"),
+        (["train", "--scenario", "LTurn", "--steps", "64"], "rl", ("torch", "stable_baselines3")),
+        (["benchmark", "--executor", "ray", "--scenario", "LTurn"], "cluster", ("ray",)),
+        (["benchmark", "--executor", "ray", "--address", "h:6379"], "cluster", ("ray",)),
+        (
+            ["train", "--scenario", "LTurn", "--seeds", "0:2", "--executor", "ray"],
+            "cluster",
+            ("ray",),
+        ),
     ],
 )
-def test_commands_refuse_in_one_line_without_their_extra(argv, extra, without, tmp_path, capsys):
-    without("torch", "stable_baselines3")
+def test_commands_refuse_in_one_line_without_their_extra(
+    argv, extra, hidden, without, tmp_path, capsys
+):
+    without(*hidden)
     assert main([*argv, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"pip install 'trax-gym[{extra}]'" in err[0], err

@@ -5,8 +5,8 @@ needs a missing extra says in one line which one to install (exit 2, no tracebac
 
 One venv serves every profile: the core alone, then core + rl, core + render and core + formats
 (each extra's own distributions uninstalled before the next is installed, so each is checked
-without the others), then ``all``. Slow: about 3 minutes, most of it
-pip copying torch from the local disk and numba compiling the kernels once.
+without the others), then ``all`` (with ``cluster``: a benchmark on a local Ray). Slow: about
+3 minutes, most of it pip copying torch from the local disk and numba compiling the kernels once.
 """
 
 from __future__ import annotations
@@ -199,6 +199,9 @@ def test_core_and_core_with_each_extra_from_the_wheel(tmp_path):
     inst.refused("render", "calibrate", "logs", "--out", "c2.yaml", "--plots", "plots")
     _drive_against_server(inst)
     inst.refused("formats", "export", "drive.jsonl", "--to", "mcap", "--out", "d.mcap")
+    inst.refused("cluster", "benchmark", "--executor", "ray", "--agents", "pure-pursuit",
+                 "--scenario", "StraightCorridor", "--seeds", "1", "--out", "on-ray")  # fmt: skip
+    assert not (inst.work / "on-ray").exists()
 
     # -- core + rl (no render, no formats) -------------------------------------------------
     inst.pip_install("rl")
@@ -241,4 +244,10 @@ def test_core_and_core_with_each_extra_from_the_wheel(tmp_path):
     # -- all ---------------------------------------------------------------------------------
     inst.pip_install("all")
     version = inst.ok("--version")
-    assert all(f"extra {e:12s} installed" in version for e in ("rl", "render", "formats"))
+    assert all(
+        f"extra {e:12s} installed" in version for e in ("rl", "render", "formats", "cluster")
+    )
+    # the episodes on a local Ray, its workers importing the installed package
+    out = inst.ok("benchmark", "--executor", "ray", "--workers", "1", "--agents", "pure-pursuit",
+                  "--scenario", "StraightCorridor", "--seeds", "1", "--out", "on-ray")  # fmt: skip
+    assert "| pure-pursuit | StraightCorridor | 1 | 100% |" in out

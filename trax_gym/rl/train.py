@@ -386,38 +386,39 @@ def train_seeds(
             raise FileExistsError(f"{folder}: holds a run already (use --resume, or a new --out)")
     command = command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]])
     calls = [(str(f), c, subprocess, command) for f, c in zip(folders, configs)]
-    bar = tqdm(total=len(calls), desc="training runs", unit="run", disable=not progress)
-    with bar:
-        if executor == "ray":
-            from trax_gym import cluster
+    if executor not in ("pool", "ray"):
+        raise ValueError(f"executor must be 'pool' or 'ray' (got {executor!r})")
+    session = None
+    if executor == "ray":
+        from trax_gym import cluster
 
-            session = cluster.Session(address, workers, "--executor ray")
-            cpus = max(1, max((c.n_envs if subprocess else c.torch_threads) for c in configs))
-            if cpus > session.cpus():
-                session.close()
-                raise ValueError(
-                    f"a run takes {cpus} CPUs and the Ray cluster has {session.cpus()}: "
-                    "raise --workers (a local Ray's CPUs) or use fewer --envs"
-                )
-            try:
+        session = cluster.Session(address, workers, "--executor ray")
+    try:
+        with tqdm(total=len(calls), desc="training runs", unit="run", disable=not progress) as bar:
+            if session is not None:
+                cpus = max(1, max((c.n_envs if subprocess else c.torch_threads) for c in configs))
+                if cpus > session.cpus():
+                    raise ValueError(
+                        f"a run takes {cpus} CPUs and the Ray cluster has {session.cpus()}: "
+                        "raise --workers (a local Ray's CPUs) or use fewer --envs"
+                    )
                 for k, _ in cluster.tasks(session, _train_one, calls, cpus=cpus):
                     bar.set_postfix_str(f"seed {configs[k].seed} done")
                     bar.update()
-            finally:
-                session.close()
-        elif executor == "pool" and workers == 1:
-            for call in calls:
-                _train_one(*call)
-                bar.update()
-        elif executor == "pool":
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-            from multiprocessing import get_context
-
-            with ProcessPoolExecutor(min(workers, len(calls)), get_context("spawn")) as pool:
-                futures = [pool.submit(_train_one, *call) for call in calls]
-                for fut in as_completed(futures):
-                    fut.result()
+            elif workers == 1:
+                for call in calls:
+                    _train_one(*call)
                     bar.update()
-        else:
-            raise ValueError(f"executor must be 'pool' or 'ray' (got {executor!r})")
+            else:
+                from concurrent.futures import ProcessPoolExecutor, as_completed
+                from multiprocessing import get_context
+
+                with ProcessPoolExecutor(min(workers, len(calls)), get_context("spawn")) as pool:
+                    futures = [pool.submit(_train_one, *call) for call in calls]
+                    for fut in as_completed(futures):
+                        fut.result()
+                        bar.update()
+    finally:
+        if session is not None:
+            session.close()
     return [Path(f) for f in folders]
