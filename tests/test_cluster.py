@@ -96,6 +96,11 @@ def test_a_ray_worker_is_one_process_that_runs_call_after_call(ray_local):
     assert len(pids) == 6 and len(set(pids)) <= 2 and os.getpid() not in pids
 
 
+def test_a_worker_that_dies_past_its_restarts_ends_the_calls_with_one_error(ray_local):
+    with pytest.raises(cluster.WorkerLost, match="actor"):
+        list(cluster.unordered(ray_local, os._exit, [(3,)], 1))
+
+
 def test_a_pool_run_cut_short_is_completed_on_ray(ray_local, pool_run, tmp_path):
     header, *lines = (pool_run / "episodes.jsonl").read_text().splitlines()
     # as if the pool run had been killed after three episodes, in the middle of a fourth

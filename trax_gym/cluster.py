@@ -132,10 +132,13 @@ def unordered(
             try:
                 result = ray.get(ref)
             except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError) as exc:
-                raise WorkerLost(str(exc).strip().splitlines()[0]) from None
+                raise WorkerLost(_reason(exc)) from None
             feed(actor)
             yield result
     finally:
+        for ref in running:  # no retry of what was queued, then the workers themselves
+            with contextlib.suppress(Exception):
+                ray.cancel(ref)
         for actor in actors:
             with contextlib.suppress(Exception):  # the cluster or the actor is gone already
                 ray.kill(actor)
@@ -160,12 +163,21 @@ def tasks(
             except ray.exceptions.RayTaskError as exc:
                 raise exc.as_instanceof_cause() from None
             except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError) as exc:
-                raise WorkerLost(str(exc).strip().splitlines()[0]) from None
+                raise WorkerLost(_reason(exc)) from None
             yield k, result
     finally:
         for ref in refs:
             with contextlib.suppress(Exception):  # finished meanwhile, or the cluster is gone
                 ray.cancel(ref, force=True)
+
+
+def _reason(exc: BaseException) -> str:
+    """Ray's account of a lost worker in one line: its first line and, where the cause is at the
+    end (an error in the worker's start, e.g. trax-gym missing on a node), its last."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    if not lines:
+        return type(exc).__name__
+    return lines[0] if len(lines) == 1 else f"{lines[0]} … {lines[-1]}"
 
 
 def _call(fn: Callable[..., Any], args: tuple) -> Any:
