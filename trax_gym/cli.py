@@ -220,8 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument(
         "--workers",
         type=int,
-        help="worker processes, or with --executor ray the CPUs of the local Ray or the workers "
-        "on the cluster (default: 2; on a cluster given by --address, one per CPU of it)",
+        help="worker processes (default: 2); with --executor ray the CPUs of the local Ray, or "
+        "with --address the workers on the cluster (there the default is one per CPU of it)",
     )
     bench.add_argument(
         "--executor",
