@@ -1,6 +1,7 @@
 """The benchmark runner against bad input, bad files and bad output paths: every refusal one line
 naming the option or the file, the line and the field, raised before anything is written."""
 
+import importlib.util
 import json
 import re
 import shutil
@@ -136,6 +137,11 @@ def test_a_file_of_another_schema_is_refused_on_resume(tmp_path):
         (["--agents", "policy:/no/such/folder"], "/no/such/folder: not a policy folder"),
         (["--scenario", "LTrun"], "--scenario LTrun: unknown scenario 'LTrun'.*mean 'LTurn'"),
         (["--suite", "nope"], "invalid choice"),
+        (["--address", "h:6379"], "--address h:6379: needs --executor ray"),
+        (["--executor", "ray", "--address", "h"], "--address h: expected HOST:PORT"
+         if importlib.util.find_spec("ray") else r"pip install 'trax-gym\[cluster\]'"),
+        (["--executor", "ray", "--address", "127.0.0.1:1"], "no Ray head answers there"
+         if importlib.util.find_spec("ray") else r"pip install 'trax-gym\[cluster\]'"),
     ],
 )  # fmt: skip
 def test_bad_arguments_are_refused_before_anything_is_written(tmp_path, capsys, argv, message):

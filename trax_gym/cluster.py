@@ -59,6 +59,8 @@ class Session:
             "log_to_driver": False,  # workers' chatter would break the progress bar
             "logging_level": logging.WARNING,
         }
+        if address:
+            _check_reachable(address)
         try:
             if address:
                 ray.init(address=address, **options)
@@ -88,6 +90,25 @@ class Session:
             # a cluster already gone is fine (Ctrl-C reaches a local raylet too)
             with contextlib.suppress(Exception):
                 self.ray.shutdown()
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """Raise ValueError unless something answers at ``HOST:PORT`` (Ray itself would retry for
+    minutes before it gives up); ``auto`` and ``ray://`` addresses are left to Ray."""
+    import socket
+
+    if address == "auto" or "://" in address:
+        return
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ValueError(f"--address {address}: expected HOST:PORT of a Ray head (or auto)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"--address {address}: no Ray head answers there ({exc.strerror or exc}); start one "
+            "with ray start --head (docs/cluster.md)"
+        ) from None
 
 
 class _Worker:
