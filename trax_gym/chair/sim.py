@@ -93,6 +93,28 @@ class SimChair(Chair):
         self._rng_drive: np.random.Generator | None = None
         self._frame: SensorFrame | None = None
 
+    def use_profile(self, profile: VehicleProfile) -> None:
+        """Drive with ``profile``'s controller, odometry truth and laser from the next
+        :meth:`reset` on (domain randomisation, :mod:`trax_gym.rl.randomise`). The world is
+        built for this chair's footprint and rates, so ``profile`` must share them."""
+        if profile.geometry != self.profile.geometry or profile.rates != self.profile.rates:
+            raise ValueError(
+                f"profile {profile.name!r}: its geometry and rates must be the chair's own "
+                f"({self.profile.name!r}); build a new SimChair for another chassis"
+            )
+        self.profile = profile
+        self.controller = PermobilController(
+            profile.speed,
+            profile.steering,
+            profile.acceleration,
+            profile.speed_spread,
+            profile.turn_slowdown,
+            self._dt,
+        )
+        self._encoder_p = encoder_parameters(profile)
+        self.laser = Laser(self.grid, profile.laser)  # the map's fields are cached per grid
+        self._rng_drive = None  # not driveable until the next reset draws the new drive
+
     # -- Chair interface -------------------------------------------------------------------------
 
     @property

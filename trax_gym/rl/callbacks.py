@@ -123,13 +123,89 @@ class Curriculum(BaseCallback):
         return True
 
 
+class SuccessCurve(BaseCallback):
+    """The learning curve: every ``every`` steps (and at the start), the deterministic policy
+    drives each of ``scenarios`` once with a fixed seed — the same episodes each time, on the
+    chair as the benchmark drives it (no randomisation) — and one row goes to ``path``
+    (steps, success, collision and timeout rates, mean return, wall seconds so far)."""
+
+    FIELDS = ("steps", "success", "collision", "timeout", "mean_return", "wall_seconds")
+
+    def __init__(self, scenarios: list[str], every: int, path: Path, settings: dict, seed=0):
+        super().__init__()
+        self.scenarios, self.every, self.path = list(scenarios), every, path
+        self.settings, self.seed = settings, seed
+        self._next = 0
+        self._started = 0.0
+
+    def _on_training_start(self) -> None:
+        import time
+
+        self._started = time.perf_counter()
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not self.path.is_file():
+            self.path.write_text(",".join(self.FIELDS) + "\n", encoding="utf-8")
+        self._next = (self.num_timesteps // self.every) * self.every
+        if self.num_timesteps > 0:
+            self._next += self.every
+        self._on_step()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self.evaluate()
+            self._next += self.every
+        return True
+
+    def evaluate(self) -> dict[str, float]:
+        import time
+
+        from trax_gym.rl.envs import give_env, take_env
+
+        outcomes, returns = [], []
+        for k, name in enumerate(self.scenarios):
+            env = take_env(name, self.settings)
+            obs, _ = env.reset(seed=self.seed + k)
+            total, done, info = 0.0, False, {}
+            while not done:
+                action, _ = self.model.predict(obs, deterministic=True)
+                obs, reward, terminated, truncated, info = env.step(action)
+                total += float(reward)
+                done = terminated or truncated
+            give_env(name, self.settings, env)
+            outcomes.append(
+                "success"
+                if info.get("is_success")
+                else "collision"
+                if info.get("collision")
+                else "timeout"
+            )
+            returns.append(total)
+        n = max(len(outcomes), 1)
+        row = {
+            "steps": float(self.num_timesteps),
+            "success": outcomes.count("success") / n,
+            "collision": outcomes.count("collision") / n,
+            "timeout": outcomes.count("timeout") / n,
+            "mean_return": float(np.mean(returns)) if returns else 0.0,
+            "wall_seconds": time.perf_counter() - self._started,
+        }
+        with self.path.open("a", encoding="utf-8") as fh:
+            fh.write(
+                ",".join(
+                    str(int(row[f])) if f == "steps" else f"{row[f]:.4g}" for f in self.FIELDS
+                )
+                + "\n"
+            )
+        for key in ("success", "collision", "timeout", "mean_return"):
+            self.logger.record(f"curve/{key}", row[key])
+        return row
+
+
 def training_callbacks(
     config: TrainConfig, run_dir: Path, eval_env, *, progress: bool
 ) -> tuple[CallbackList, Checkpoint]:
     """The callbacks of a run (see trax_gym.rl.train), and its checkpoint writer."""
-    from trax_gym.rl.train import LADDER
-
-    ladder = config.target == (LADDER,)
+    ladder = config.ladder
     checkpoint = Checkpoint(
         run_dir / "checkpoints",
         config.checkpoint_freq,
@@ -150,6 +226,15 @@ def training_callbacks(
     ]
     if ladder:
         cbs.append(Curriculum(config.curriculum.threshold, config.curriculum.episodes))
+    curve = config.curve()
+    if curve:
+        settings = {
+            "action_low": tuple(config.action_low),
+            "action_high": tuple(config.action_high),
+            "observation": config.observation,
+            "randomise": None,
+        }
+        cbs.append(SuccessCurve(curve, config.curve_freq, run_dir / "eval" / "curve.csv", settings))
     if progress:
         cbs.append(ProgressBar(config.total_timesteps))
     return CallbackList(cbs), checkpoint

@@ -18,9 +18,14 @@ def add_train_parser(sub) -> None:
     p.add_argument(
         "--scenario",
         action="append",
-        help="scenario name or YAML file (repeatable: a mix, one drawn per episode)",
+        help="scenario name, YAML file or set (buildings-train: the feasible worlds of the "
+        "buildings train split); repeatable: a mix, one drawn per episode",
     )
-    p.add_argument("--ladder", action="store_true", help="the difficulty ladder as a curriculum")
+    p.add_argument(
+        "--ladder",
+        action="store_true",
+        help="the difficulty ladder as a curriculum (with --scenario: half the episodes on those)",
+    )
     p.add_argument("--steps", type=int, help="total environment steps (default: from the file)")
     p.add_argument("--envs", type=int, help="parallel environments (default: from the file)")
     p.add_argument("--seed", type=int, default=0)
@@ -73,9 +78,9 @@ def _run_train(args: argparse.Namespace) -> int:
             raise SystemExit("--resume needs --out RUN_FOLDER")
         folder = train(args.out, resume=True, progress=not args.no_progress)
     else:
-        if bool(args.scenario) == bool(args.ladder):
-            raise SystemExit("give --scenario NAME (repeatable) or --ladder")
-        target = [LADDER] if args.ladder else list(args.scenario)
+        if not args.scenario and not args.ladder:
+            raise SystemExit("give --scenario NAME (repeatable), --ladder, or both")
+        target = ([LADDER] if args.ladder else []) + list(args.scenario or [])
         overrides = {"seed": args.seed}
         if args.steps is not None:
             overrides["total_timesteps"] = args.steps

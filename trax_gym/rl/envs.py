@@ -7,11 +7,22 @@ scenario mixes, and the difficulty ladder as a curriculum.
   observation is a :mod:`~trax_gym.rl.observation` vector.
 * :class:`ScenarioMix` draws one scenario per episode from a list (the same spaces throughout).
 * :class:`LadderCurriculum` is a mix over ladder levels 0 … ``level``; :meth:`raise_level`
-  widens it (the training callback calls it when the recent success rate is high enough).
+  widens it (the training callback calls it when the recent success rate is high enough); with
+  ``extra`` scenarios, half the episodes are drawn from those instead.
+
+Switching scenarios per episode costs no map building: a scenario (map, clearance and laser
+fields) is built once per process (``resolve_scenario``, the buildings' own cache), and the
+learning envs over it — each with its chair's pymunk world, about 0.1 s and 2 MB to build for a
+building floor — wait in one pool per process between episodes (:func:`take_env`,
+:func:`give_env`). A mix holds one env at a time, so the eight mixes of a training run share
+about one env per scenario, however many scenarios they draw from (``benchmarks/rl_world_switch.py``
+measures the reset cost).
 """
 
 from __future__ import annotations
 
+import json
+from collections import OrderedDict
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -39,10 +50,12 @@ def make_trax_env(scenario: str) -> gym.Env:
 
 
 def check_scenarios(names) -> None:
-    """Raise ValueError naming any scenario that is neither registered nor an existing file."""
+    """Raise ValueError naming any scenario that is neither registered nor an existing file
+    (set names such as ``buildings-train`` expand first, see :mod:`trax_gym.rl.targets`)."""
     import trax_gym  # noqa: F401 - registers the ids
+    from trax_gym.rl.targets import expand
 
-    for name in names:
+    for name in expand(names):
         if name.endswith((".yaml", ".yml")):
             if not Path(name).is_file():
                 raise ValueError(f"scenario file {name!r} does not exist")
@@ -103,8 +116,69 @@ class LearningEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.features(obs), reward, terminated, truncated, info
 
 
+POOL_LIMIT = 400
+"""Idle learning envs kept per process (the least recently returned go first): enough for one
+per world of the buildings train split and a few to spare, about 1 GB at most."""
+_POOL: OrderedDict[str, list[gym.Env]] = OrderedDict()
+
+
+def _pool_key(scenario: str, settings: dict[str, Any]) -> str:
+    return json.dumps([scenario, settings], sort_keys=True, default=str)
+
+
+def make_learning_env(
+    scenario: str,
+    *,
+    action_low: Sequence[float] = DEFAULT_ACTION_LOW,
+    action_high: Sequence[float] = DEFAULT_ACTION_HIGH,
+    observation: str = "v1",
+    randomise: dict[str, Any] | None = None,
+) -> LearningEnv:
+    """A new learning env on ``scenario``; ``randomise`` (a :class:`~trax_gym.rl.randomise.
+    Randomisation` mapping) draws a chair per episode where it is enabled."""
+    env = make_trax_env(scenario)
+    if randomise and randomise.get("enabled"):
+        from trax_gym.rl.randomise import DomainRandomisation
+
+        env = DomainRandomisation(env, randomise)
+    return LearningEnv(env, action_low, action_high, observation)
+
+
+def take_env(scenario: str, settings: dict[str, Any]) -> LearningEnv:
+    """An idle learning env on ``scenario`` with ``settings`` (:func:`make_learning_env`'s
+    keywords) from the pool, or a new one."""
+    idle = _POOL.get(_pool_key(scenario, settings))
+    if idle:
+        return idle.pop()  # type: ignore[return-value]
+    return make_learning_env(scenario, **settings)
+
+
+def give_env(scenario: str, settings: dict[str, Any], env: gym.Env) -> None:
+    """Return an env that :func:`take_env` gave out; the pool keeps at most ``POOL_LIMIT``."""
+    key = _pool_key(scenario, settings)
+    _POOL.setdefault(key, []).append(env)
+    _POOL.move_to_end(key)
+    while sum(len(v) for v in _POOL.values()) > POOL_LIMIT:
+        oldest = next(iter(_POOL))
+        _POOL[oldest].pop(0).close()
+        if not _POOL[oldest]:
+            del _POOL[oldest]
+
+
+def clear_env_pool() -> None:
+    """Close every idle env of the pool."""
+    while _POOL:
+        _, envs = _POOL.popitem()
+        for env in envs:
+            env.close()
+
+
 class ScenarioMix(gym.Env):
-    """One scenario per episode, drawn uniformly from ``scenarios`` (names or files)."""
+    """One scenario per episode, drawn uniformly from ``scenarios`` (names or files).
+
+    ``randomise``: the per-episode chair (:class:`~trax_gym.rl.randomise.Randomisation`'s fields);
+    off by default. The envs of the scenarios come from the process's pool (module docstring).
+    """
 
     metadata = {"render_modes": []}  # noqa: RUF012
 
@@ -114,25 +188,31 @@ class ScenarioMix(gym.Env):
         action_low: Sequence[float] = DEFAULT_ACTION_LOW,
         action_high: Sequence[float] = DEFAULT_ACTION_HIGH,
         observation: str = "v1",
+        randomise: dict[str, Any] | None = None,
     ):
         if not scenarios:
             raise ValueError("a scenario mix needs at least one scenario")
         self.scenarios = list(scenarios)
-        self._kwargs = {
-            "action_low": action_low,
-            "action_high": action_high,
+        self._kwargs: dict[str, Any] = {
+            "action_low": tuple(action_low),
+            "action_high": tuple(action_high),
             "observation": observation,
+            "randomise": dict(randomise) if randomise else None,
         }
-        self._envs: dict[str, LearningEnv] = {}
-        first = self._env(self.scenarios[0])
-        self.observation_space = first.observation_space
-        self.action_space = first.action_space
         self.current = self.scenarios[0]
+        self._active: LearningEnv | None = take_env(self.current, self._kwargs)
+        self.observation_space = self._active.observation_space
+        self.action_space = self._active.action_space
 
     def _env(self, name: str) -> LearningEnv:
-        if name not in self._envs:
-            self._envs[name] = LearningEnv(make_trax_env(name), **self._kwargs)  # type: ignore[arg-type]
-        return self._envs[name]
+        """The env of ``name``, held until the next episode is on another scenario."""
+        if self._active is not None and self.current == name:
+            return self._active
+        if self._active is not None:
+            give_env(self.current, self._kwargs, self._active)
+        self._active = take_env(name, self._kwargs)
+        self.current = name
+        return self._active
 
     def choices(self) -> list[str]:
         """The scenarios the next episode is drawn from."""
@@ -141,39 +221,56 @@ class ScenarioMix(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         choices = self.choices()
-        self.current = choices[int(self.np_random.integers(len(choices)))]
+        name = choices[int(self.np_random.integers(len(choices)))]
         env_seed = int(self.np_random.integers(2**31 - 1))
-        obs, info = self._env(self.current).reset(seed=env_seed, options=options)
+        obs, info = self._env(name).reset(seed=env_seed, options=options)
         info["scenario"] = self.current
         return obs, info
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self._env(self.current).step(action)
+        if self._active is None:
+            raise RuntimeError("step() after close(): make a new env")
+        obs, reward, terminated, truncated, info = self._active.step(action)
         info["scenario"] = self.current
         return obs, reward, terminated, truncated, info
 
     def close(self):
-        for env in self._envs.values():
-            env.close()
+        """Give the env in use back to the pool (another mix may reset it)."""
+        if self._active is not None:
+            give_env(self.current, self._kwargs, self._active)
+            self._active = None
 
 
 class LadderCurriculum(ScenarioMix):
     """The ladder as a curriculum: episodes on levels 0 … ``level`` (half of them on the newest
-    ``window`` levels), widened one level at a time by :meth:`raise_level`."""
+    ``window`` levels), widened one level at a time by :meth:`raise_level`. With ``extra``
+    scenarios (e.g. the buildings train split), half of all episodes are on one of those."""
 
-    def __init__(self, *, level: int = 0, top: int = 49, window: int = 3, **kwargs: Any):
+    def __init__(
+        self,
+        *,
+        level: int = 0,
+        top: int = 49,
+        window: int = 3,
+        extra: Sequence[str] = (),
+        **kwargs: Any,
+    ):
         from trax_gym.scenarios.ladder import LADDER_LEVELS
 
         if not 0 <= level <= top < LADDER_LEVELS:
             raise ValueError(f"need 0 <= level <= top < {LADDER_LEVELS} (got {level}, {top})")
         super().__init__([f"Ladder{k:02d}" for k in range(top + 1)], **kwargs)
         self.level, self.top, self.window = level, top, window
+        self.extra = list(extra)
 
     def choices(self) -> list[str]:
-        frontier = self.scenarios[max(0, self.level - self.window + 1) : self.level + 1]
+        if self.extra and self.np_random.random() < 0.5:
+            return self.extra
+        ladder = self.scenarios[: self.top + 1]
+        frontier = ladder[max(0, self.level - self.window + 1) : self.level + 1]
         if self.np_random.random() < 0.5:
             return frontier
-        return self.scenarios[: self.level + 1]
+        return ladder[: self.level + 1]
 
     def raise_level(self) -> int:
         """Open the next level (up to ``top``); returns the new level."""

@@ -23,6 +23,24 @@ index   value
 30–31   the last command (u1, u2) scaled to [−1, 1] over the policy's action box
 ======  ===================================================================================
 
+``v2`` (float32, 58 values): ``v1`` and a memory of the recent past — a frame stack of what
+the chair cannot see of its own actuators. The steering answers u2 after a delay (0.2 s, up to
+0.35 s on the identified chairs) and turns at a limited slew rate (full lock to full lock takes
+about 1.4 s at 0.8 rad/s); the speed lags u1 with τ up to about 1 s. Over the last second the
+commands in flight and the measured motion tell where the wheels are going; the last command of
+``v1`` alone does not:
+
+======  ===================================================================================
+index   value
+======  ===================================================================================
+0–31    ``v1``
+32–49   the 9 commands before the last, newest first, (u1, u2) each scaled as 30–31
+50–57   speed V / 1 m/s and curvature κ · L of the 4 frames before this one, newest first
+======  ===================================================================================
+
+At an episode's start the command history holds the stop command and the motion history zeros
+(the chair starts at rest). ``v1`` stays as it was, so the policies trained on it still load.
+
 ``raw`` (float32, 190 values): TraxEnv's own observation flattened — pose (3), velocity (2), the
 181 ranges, the four path features — unscaled. It is kept as the baseline that ``v1`` is measured
 against (``benchmarks/rl_observation.py``).
@@ -40,16 +58,22 @@ from gymnasium import spaces
 
 from trax_gym.agents.base import Prior
 
-VERSIONS = ("v1", "raw")
+VERSIONS = ("v1", "v2", "raw")
 SECTORS = 19
 LASER_SCALE = 4.0
 """Ranges beyond this [m] read as 'far' (the chair moves < 1 m/s; 4 m is seconds ahead)."""
 CHECKPOINT_SCALE = 5.0
 REMAINING_SCALE = 20.0
+V1_SIZE = 32
+COMMAND_HISTORY = 9
+"""Commands before the last one that ``v2`` keeps (with the last: one second at 10 Hz)."""
+MOTION_HISTORY = 4
+"""Frames before the current one whose (V, κ L) ``v2`` keeps."""
+V2_SIZE = V1_SIZE + 2 * COMMAND_HISTORY + 2 * MOTION_HISTORY
 
 
 class LearningObservation:
-    """The ``v1`` feature vector (see the module docstring), from a TraxEnv observation.
+    """The ``v1`` or ``v2`` feature vector (see the module docstring), from a TraxEnv observation.
 
     ``action_low``/``action_high``: the policy's action box in chair units, used to scale the
     last command. Call :meth:`reset` at each episode start and :meth:`record` with every
@@ -76,15 +100,27 @@ class LearningObservation:
             self._raw_space = TraxEnv.observation_space_for(prior)
             self.space = spaces.flatten_space(self._raw_space)
         else:
-            self.space = spaces.Box(-2.0, 2.0, (32,), np.float32)
+            size = V2_SIZE if version == "v2" else V1_SIZE
+            self.space = spaces.Box(-2.0, 2.0, (size,), np.float32)
         self.reset()
 
     def reset(self) -> None:
         self.segment = 0
         self.last_command = np.array([self.low[0], 0.5 * (self.low[1] + self.high[1])])
+        self._commands = np.tile(self._scaled(self.last_command), COMMAND_HISTORY)
+        """The older commands, scaled, newest first (v2)."""
+        self._motion = np.zeros(2 * MOTION_HISTORY)
+        """(V, κ L) of the frames before the current, newest first (v2)."""
+        self._motion_now: np.ndarray | None = None
+
+    def _scaled(self, command: np.ndarray) -> np.ndarray:
+        return 2.0 * (command - self.low) / (self.high - self.low) - 1.0
 
     def record(self, command) -> None:
         """Remember the command (u1, u2) just sent, in chair units."""
+        if self.version == "v2":
+            self._commands[2:] = self._commands[:-2].copy()
+            self._commands[:2] = self._scaled(self.last_command)
         self.last_command = np.asarray(command, dtype=np.float64)
 
     def __call__(self, obs: dict[str, np.ndarray]) -> np.ndarray:
@@ -94,7 +130,7 @@ class LearningObservation:
         if self.version == "raw":
             return np.asarray(spaces.flatten(self._raw_space, obs), dtype=np.float32)
         seg = self.segment
-        out = np.empty(32, dtype=np.float64)
+        out = np.empty(self.space.shape[0], dtype=np.float64)
         ranges = np.minimum(np.asarray(obs["laser"], dtype=np.float64), LASER_SCALE)
         out[:SECTORS] = np.minimum.reduceat(ranges, self._bounds) / LASER_SCALE
         v, kappa = (float(a) for a in obs["velocity"])
@@ -114,5 +150,14 @@ class LearningObservation:
         out[28] = 1.0 if seg + 1 == len(cps) - 1 else 0.0
         left = max(float(path.segment_lengths[seg]) - max(along, 0.0), 0.0)
         out[29] = min((left + self._remaining_after[seg]) / REMAINING_SCALE, 2.0)
-        out[30:32] = 2.0 * (self.last_command - self.low) / (self.high - self.low) - 1.0
+        out[30:32] = self._scaled(self.last_command)
+        if self.version == "v2":
+            # The motion history moves on by one frame per call: one call per frame, as
+            # LearningEnv and PolicyAgent make.
+            if self._motion_now is not None:
+                self._motion[2:] = self._motion[:-2].copy()
+                self._motion[:2] = self._motion_now
+            self._motion_now = out[19:21].copy()
+            out[V1_SIZE : V1_SIZE + 2 * COMMAND_HISTORY] = self._commands
+            out[V1_SIZE + 2 * COMMAND_HISTORY :] = self._motion
         return out.astype(np.float32)

@@ -33,9 +33,12 @@ from trax_gym.config import ConfigError, from_mapping, load_yaml, merge, to_mapp
 from trax_gym.resources import data_dir
 from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE, algo_class
 from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
+from trax_gym.rl.randomise import Randomisation
+from trax_gym.rl.targets import BUILDINGS_TEST, BUILDINGS_TRAIN, LADDER, evenly, expand
 
 ALGOS = ("ppo", "sac")
-LADDER = "ladder"
+CURVE_WORLDS = 12
+"""Test-split worlds of the default learning curve of a buildings-train run."""
 
 
 class Interrupted(KeyboardInterrupt):
@@ -64,7 +67,8 @@ class TrainConfig:
 
     algo: str
     target: tuple[str, ...]
-    """Scenario names or files, or ("ladder",) for the curriculum."""
+    """Scenario names or files, and sets (``buildings-train``; ``ladder`` for the curriculum,
+    alone or with others: then half the episodes are on those), see trax_gym.rl.targets."""
     total_timesteps: int = 500_000
     n_envs: int = 8
     seed: int = 0
@@ -81,15 +85,32 @@ class TrainConfig:
     checkpoint_freq: int = 50_000
     torch_threads: int = 1
     curriculum: Curriculum = Curriculum()
+    randomise: Randomisation = Randomisation()
+    """Domain randomisation of the training episodes (trax_gym.rl.randomise); off by default,
+    and never in evaluation."""
+    curve_scenarios: tuple[str, ...] = ()
+    """The learning curve's fixed worlds (default for a buildings-train target: 12 feasible
+    test-split worlds evenly spread), each driven once with a fixed seed every ``curve_freq``
+    steps, deterministic and without randomisation: eval/curve.csv."""
+    curve_freq: int = 50_000
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ConfigError(f"must be one of {ALGOS}", field="algo", value=self.algo)
         if not self.target:
             raise ConfigError("name at least one scenario, or 'ladder'", field="target")
-        if LADDER in self.target and len(self.target) > 1:
-            raise ConfigError("'ladder' trains alone", field="target", value=list(self.target))
-        for name in ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
+        if BUILDINGS_TEST in self.target:
+            raise ConfigError(
+                "the test split is for evaluation only", field="target", value=list(self.target)
+            )
+        for name in (
+            "total_timesteps",
+            "n_envs",
+            "eval_freq",
+            "eval_episodes",
+            "checkpoint_freq",
+            "curve_freq",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError("must be a positive integer", field=name, value=value)
@@ -99,12 +120,28 @@ class TrainConfig:
         """The hyper-parameter file's key for this target: names joined by '+'."""
         return "+".join(Path(t).stem if t.endswith((".yaml", ".yml")) else t for t in self.target)
 
+    @property
+    def ladder(self) -> bool:
+        """Whether the ladder curriculum is (part of) the target."""
+        return LADDER in self.target
+
+    def scenarios(self) -> list[str]:
+        """The target's scenarios other than the ladder's, sets expanded."""
+        return expand(self.target)
+
     def evaluation(self) -> list[str]:
         if self.eval_scenarios:
-            return list(self.eval_scenarios)
-        if self.target == (LADDER,):
-            return [f"Ladder{k:02d}" for k in range(0, self.curriculum.top + 1, 10)]
-        return list(self.target)
+            return expand(self.eval_scenarios)
+        levels = [f"Ladder{k:02d}" for k in range(0, self.curriculum.top + 1, 10)]
+        return (levels if self.ladder else []) + self.scenarios()
+
+    def curve(self) -> list[str]:
+        """The learning curve's worlds (empty: no curve)."""
+        if self.curve_scenarios:
+            return expand(self.curve_scenarios)
+        if BUILDINGS_TRAIN in self.target:
+            return evenly(expand([BUILDINGS_TEST]), CURVE_WORLDS)
+        return []
 
 
 def hyperparameters_file(algo: str) -> Path:
@@ -174,16 +211,21 @@ def make_env_factory(config: TrainConfig, scenarios: list[str] | None = None):
     """A picklable factory of one training (or, with ``scenarios``, evaluation) env."""
     from trax_gym.rl.envs import LadderCurriculum, ScenarioMix
 
-    kwargs = {
+    kwargs: dict[str, Any] = {
         "action_low": config.action_low,
         "action_high": config.action_high,
         "observation": config.observation,
     }
-    if scenarios is None and config.target == (LADDER,):
+    if scenarios is not None:  # evaluation: the chair as the benchmark drives it
+        return _Factory(ScenarioMix, {"scenarios": list(scenarios), **kwargs})
+    if config.randomise.enabled:
+        kwargs["randomise"] = to_mapping(config.randomise)
+    if config.ladder:
         c = config.curriculum
         curriculum = {"level": c.start, "top": c.top, "window": c.window}
-        return _Factory(LadderCurriculum, {**curriculum, **kwargs})
-    return _Factory(ScenarioMix, {"scenarios": list(scenarios or config.target), **kwargs})
+        extra = {"extra": config.scenarios()}
+        return _Factory(LadderCurriculum, {**curriculum, **extra, **kwargs})
+    return _Factory(ScenarioMix, {"scenarios": config.scenarios(), **kwargs})
 
 
 @dataclass(frozen=True)
@@ -259,8 +301,7 @@ def train(
             raise ValueError("a new run needs a configuration")
         from trax_gym.rl.envs import check_scenarios
 
-        ladder = config.target == (LADDER,)
-        check_scenarios([*([] if ladder else config.target), *config.evaluation()])
+        check_scenarios([*config.scenarios(), *config.evaluation(), *config.curve()])
         if run_file.exists():
             raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -291,7 +332,7 @@ def train(
             level = int(yaml.safe_load(state_file.read_text(encoding="utf-8")).get("level", level))
     else:
         model = make_model(config, venv, tb)
-    if config.target == (LADDER,):
+    if config.ladder:
         venv.env_method("set_level", level)
     done = int(model.num_timesteps)
     remaining = config.total_timesteps - done
