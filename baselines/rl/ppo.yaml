@@ -23,6 +23,7 @@ default:
   curve_scenarios: []             # the learning curve's fixed worlds (eval/curve.csv); empty: none,
                                   # or for a buildings-train target 12 feasible test-split worlds
   curve_freq: 50000
+  curve_time_limit: 90.0          # [s] a curve episode still driving then is a timeout (routes: 20-40 s)
   randomise:                      # domain randomisation of the training episodes, trax_gym.rl.randomise
     enabled: false                # off by default; evaluation and the benchmark never randomise.
     # Each episode draws its chair uniformly in these [low, high] from the episode's reset seed
@@ -55,7 +56,8 @@ ladder:
 # The buildings train split (trax_gym.rl.targets: the 225 feasible worlds of 250), for policies
 # that generalise: a different floor every episode, a different chair every episode, and a memory.
 buildings-train:
-  total_timesteps: 400000         # what 15 min of the 2 shared cores allow: a short run (see docs/rl.md)
+  total_timesteps: 150000         # what 15 min of the 2 cores allow while other jobs share them;
+                                  # a short run (see docs/rl.md): far from converged
   observation: v2                 # v1 + the last second of commands and 4 frames of odometry motion:
                                   # the steering delay and slew hide where the wheels are going
   net_arch: [128, 128]            # 58 inputs and 225 floors: twice v1's width, still 0.3 ms a step
@@ -65,8 +67,8 @@ buildings-train:
     batch_size: 512
     ent_coef: 0.002               # a little exploration: the door turns need a wide swing that a
                                   # collapsed policy never tries
-  eval_freq: 100000               # SB3's EvalCallback on random train worlds (best_model.zip)
-  eval_episodes: 6
-  curve_freq: 50000               # the learning curve: 12 fixed test worlds (eval/curve.csv)
+  eval_freq: 75000                # SB3's EvalCallback on 4 random train worlds (best_model.zip)
+  eval_episodes: 4
+  curve_freq: 30000               # the learning curve: 12 fixed test worlds (eval/curve.csv)
   randomise:                      # trax_gym.rl.randomise: the ranges and where each comes from
     enabled: true

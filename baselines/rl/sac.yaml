@@ -21,6 +21,7 @@ default:
   curve_scenarios: []             # the learning curve's fixed worlds (eval/curve.csv); empty: none,
                                   # or for a buildings-train target 12 feasible test-split worlds
   curve_freq: 50000
+  curve_time_limit: 90.0          # [s] a curve episode still driving then is a timeout (routes: 20-40 s)
   randomise:                      # domain randomisation of the training episodes, trax_gym.rl.randomise
     enabled: false                # off by default; evaluation and the benchmark never randomise.
     # Each episode draws its chair uniformly in these [low, high] from the episode's reset seed

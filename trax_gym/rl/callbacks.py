@@ -124,17 +124,29 @@ class Curriculum(BaseCallback):
 
 
 class SuccessCurve(BaseCallback):
-    """The learning curve: every ``every`` steps (and at the start), the deterministic policy
-    drives each of ``scenarios`` once with a fixed seed — the same episodes each time, on the
-    chair as the benchmark drives it (no randomisation) — and one row goes to ``path``
-    (steps, success, collision and timeout rates, mean return, wall seconds so far)."""
+    """The learning curve: every ``every`` steps, the deterministic policy drives each of
+    ``scenarios`` once with a fixed seed — the same episodes each time, on the chair as the
+    benchmark drives it (no randomisation) — and one row goes to ``path`` (steps, success,
+    collision and timeout rates, mean return, wall seconds since training (re)started). An
+    episode still driving after ``time_limit`` seconds of simulated time counts as a timeout
+    (the scenario's own limit, if earlier, holds too): a policy that stands still would
+    otherwise cost the whole limit, minutes of simulation per world."""
 
     FIELDS = ("steps", "success", "collision", "timeout", "mean_return", "wall_seconds")
 
-    def __init__(self, scenarios: list[str], every: int, path: Path, settings: dict, seed=0):
+    def __init__(
+        self,
+        scenarios: list[str],
+        every: int,
+        path: Path,
+        settings: dict,
+        *,
+        time_limit: float = 90.0,
+        seed: int = 0,
+    ):
         super().__init__()
         self.scenarios, self.every, self.path = list(scenarios), every, path
-        self.settings, self.seed = settings, seed
+        self.settings, self.seed, self.time_limit = settings, seed, time_limit
         self._next = 0
         self._started = 0.0
 
@@ -145,10 +157,7 @@ class SuccessCurve(BaseCallback):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         if not self.path.is_file():
             self.path.write_text(",".join(self.FIELDS) + "\n", encoding="utf-8")
-        self._next = (self.num_timesteps // self.every) * self.every
-        if self.num_timesteps > 0:
-            self._next += self.every
-        self._on_step()
+        self._next = (self.num_timesteps // self.every + 1) * self.every
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
@@ -166,11 +175,13 @@ class SuccessCurve(BaseCallback):
             env = take_env(name, self.settings)
             obs, _ = env.reset(seed=self.seed + k)
             total, done, info = 0.0, False, {}
-            while not done:
+            steps = round(self.time_limit / env.unwrapped.dt)  # type: ignore[attr-defined]
+            while not done and steps > 0:
                 action, _ = self.model.predict(obs, deterministic=True)
                 obs, reward, terminated, truncated, info = env.step(action)
                 total += float(reward)
                 done = terminated or truncated
+                steps -= 1
             give_env(name, self.settings, env)
             outcomes.append(
                 "success"
@@ -234,7 +245,12 @@ def training_callbacks(
             "observation": config.observation,
             "randomise": None,
         }
-        cbs.append(SuccessCurve(curve, config.curve_freq, run_dir / "eval" / "curve.csv", settings))
+        path = run_dir / "eval" / "curve.csv"
+        cbs.append(
+            SuccessCurve(
+                curve, config.curve_freq, path, settings, time_limit=config.curve_time_limit
+            )
+        )
     if progress:
         cbs.append(ProgressBar(config.total_timesteps))
     return CallbackList(cbs), checkpoint

@@ -93,6 +93,8 @@ class TrainConfig:
     test-split worlds evenly spread), each driven once with a fixed seed every ``curve_freq``
     steps, deterministic and without randomisation: eval/curve.csv."""
     curve_freq: int = 50_000
+    curve_time_limit: float = 90.0
+    """[s] A learning-curve episode still driving then is a timeout (see callbacks.SuccessCurve)."""
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
