@@ -104,3 +104,47 @@ def test_ideal_has_no_per_drive_randomness(ideal):
     draws = {make(ideal).reset(np.random.default_rng(s)) for s in range(5)}
     assert len(draws) == 1
     assert math.isclose(next(iter(draws)).speed_factor, 1.0)
+
+
+def _sides(left, right):
+    from trax_gym.models.steering import SideDynamics, SteeringSides
+
+    return SteeringSides(left=SideDynamics(*left), right=SideDynamics(*right))
+
+
+def _step_response(ctrl, u2, seconds=2.0):
+    """Straight for 1 s, then u2 for ``seconds``, then straight for ``seconds``."""
+    drive(ctrl, 0.15, 0.0, 1.0)
+    _, into = drive(ctrl, 0.15, u2, seconds)
+    _, back = drive(ctrl, 0.15, 0.0, seconds)
+    return into, back
+
+
+@pytest.mark.parametrize("side, u2", [("left", 0.09), ("right", -0.11)])
+def test_per_side_delay_and_slew_act_on_their_side_only(trax, side, u2):
+    # left: 0.10 s at 1.5 rad/s; right: 0.36 s at 0.5 rad/s
+    ctrl = make(trax, drift_std=0.0, sides=_sides((0.10, 1.5), (0.36, 0.5)))
+    ctrl.reset(np.random.default_rng(0))
+    into, back = _step_response(ctrl, u2)
+    delay, slew = {"left": (0.10, 1.5), "right": (0.36, 0.5)}[side]
+    lock = trax.steering.phi_left_max if side == "left" else trax.steering.phi_right_max
+    n = round(delay / TICK)
+    for phi, start, end in ((into, 0.0, lock), (back, lock, 0.0)):
+        # the wheels hold for the side's delay, then move at its slew rate to the target
+        assert np.all(phi[:n] == start)
+        rate = np.abs(np.diff(np.concatenate(([start], phi)))) / TICK
+        moving = rate[n:][np.abs(phi[n:] - end) > slew * TICK]
+        np.testing.assert_allclose(moving, slew, rtol=1e-9)
+        assert phi[-1] == pytest.approx(end)
+
+
+def test_equal_sides_are_the_symmetric_model_bit_for_bit(trax):
+    same = make(trax, sides=_sides((0.2, 0.8), (0.2, 0.8)))
+    plain = make(trax)
+    assert trax.steering.delay == 0.2 and trax.steering.slew_rate == 0.8
+    out = []
+    for ctrl in (same, plain):
+        ctrl.reset(np.random.default_rng(5))
+        rows = [drive(ctrl, 0.2, u2, 0.7, drift_normal=0.3) for u2 in (0.0, 0.07, -0.1, 0.0, 0.2)]
+        out.append(np.concatenate([np.concatenate(r) for r in rows]))
+    np.testing.assert_array_equal(out[0], out[1])

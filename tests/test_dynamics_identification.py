@@ -1,8 +1,8 @@
 """Identification of the controller's dynamics from simulated drives of two off-nominal chairs.
 
-The true values are the chairs' profiles (steering delay, slew rate, slow-down at full lock) and,
-for what the controller draws per drive (turn delay, time constant τ), each drive's own draw,
-re-made from the seed its log's header keeps.
+The true values are the chairs' profiles (steering delay and slew rate per side, slow-down at full
+lock) and, for what the controller draws per drive (turn delay, time constant τ), each drive's own
+draw, re-made from the seed its log's header keeps.
 
 Tolerances, from how the simulator realises the model: delays are whole physics ticks (0.02 s) —
 the steering delay exactly, each drive's turn delay rounded — and the chassis follows its command
@@ -20,22 +20,41 @@ from trax_gym.calibration import drives, dynamics, rooms
 from trax_gym.calibration import identification as idf
 from trax_gym.chair import SimChair
 from trax_gym.chair.drive_log import read_drive_log
+from trax_gym.models.controller import K_DELAY_L, K_DELAY_R, K_PER_SIDE
 from trax_gym.vehicle import load_profile
 
 TICK = 0.02
 
 CHAIRS = {
+    # slower to the right: the right delay longer, the right slew slower
     "slow_steering": {
-        "steering": {"delay": 0.30, "slew_rate": 0.6},
+        "steering": {
+            "delay": 0.30,
+            "slew_rate": 0.6,
+            "sides": {
+                "left": {"delay": 0.24, "slew_rate": 0.7},
+                "right": {"delay": 0.36, "slew_rate": 0.5},
+            },
+        },
         "turn_slowdown": {"max_drop": 0.25, "delay": [0.3, 0.5]},
         "acceleration": {"time_constant": [0.5, 0.7]},
     },
+    # slower to the left, and the left delay the longer one
     "quick_steering": {
-        "steering": {"delay": 0.10, "slew_rate": 1.3},
+        "steering": {
+            "delay": 0.10,
+            "slew_rate": 1.3,
+            "sides": {
+                "left": {"delay": 0.14, "slew_rate": 1.1},
+                "right": {"delay": 0.06, "slew_rate": 1.5},
+            },
+        },
         "turn_slowdown": {"max_drop": 0.45, "delay": [0.1, 0.3]},
         "acceleration": {"time_constant": [0.3, 0.5]},
     },
 }
+"""Two off-nominal chairs, each with its own delay and slew rate per side (``steering.sides``;
+``delay`` and ``slew_rate`` are then unused by the simulator)."""
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +88,13 @@ def test_steering_delay_and_slew_per_side(case):
     for side in ("left", "right"):
         # 3 drives × 2 repeats × (into lock, back): 12 steps per side
         assert fit.delay[side].samples == 12
-        assert fit.delay[side].value == pytest.approx(chair.steering.delay, abs=0.02)
-        assert fit.slew[side].value == pytest.approx(chair.steering.slew_rate, rel=0.02)
+        assert fit.delay[side].value == pytest.approx(chair.steering.side_delay(side), abs=0.02)
+        assert fit.slew[side].value == pytest.approx(chair.steering.side_slew(side), rel=0.02)
         assert fit.delay[side].low <= fit.delay[side].value <= fit.delay[side].high
+    # the sides differ by far more than the tolerances: the fit tells them apart
+    d, s = chair.steering.sides.left, chair.steering.sides.right
+    assert (fit.delay["left"].value - fit.delay["right"].value) * (d.delay - s.delay) > 0
+    assert (fit.slew["left"].value - fit.slew["right"].value) * (d.slew_rate - s.slew_rate) > 0
 
 
 @pytest.mark.slow
@@ -119,8 +142,30 @@ def test_identify_writes_the_dynamics_into_the_profile(nominal, tmp_path):
     logs = [read_drive_log(p) for p in paths]
     res = idf.identify(logs, nominal)
     p = res.profile
-    assert p.steering.delay == pytest.approx(0.10, abs=0.02)
-    assert p.steering.slew_rate == pytest.approx(1.3, rel=0.02)
+    assert nominal.steering.sides is None
+    sides = p.steering.sides
+    assert sides is not None
+    for side, (delay, slew) in {"left": (0.14, 1.1), "right": (0.06, 1.5)}.items():
+        got = getattr(sides, side)
+        assert got.delay == pytest.approx(delay, abs=0.02)
+        assert got.slew_rate == pytest.approx(slew, rel=0.02)
+        assert got.delay_interval[0] <= got.delay <= got.delay_interval[1]
+        assert got.slew_interval[0] <= got.slew_rate <= got.slew_interval[1]
+    # the one-value fields are the means over the steps (as many per side)
+    assert p.steering.delay == pytest.approx(0.5 * (sides.left.delay + sides.right.delay))
+    assert p.steering.slew_rate == pytest.approx(
+        0.5 * (sides.left.slew_rate + sides.right.slew_rate)
+    )
+    # written and read back, the profile keeps them, and the simulator models them per side
+    p.to_yaml(tmp_path / "identified.yaml")
+    back = load_profile(tmp_path / "identified.yaml")
+    assert back == p and not back.steering.symmetric
+    ctrl = SimChair(rooms.open_field().grid, back).controller
+    assert ctrl._k[K_PER_SIDE] == 1.0
+    assert (ctrl._k[K_DELAY_L], ctrl._k[K_DELAY_R]) == (
+        round(sides.left.delay / TICK),
+        round(sides.right.delay / TICK),
+    )
     assert p.turn_slowdown.max_drop == pytest.approx(0.45, rel=0.02)
     assert nominal.steering.delay == 0.2 and nominal.turn_slowdown.max_drop == 0.35
     # τ over every drive's stop: inside the true [0.3, 0.5], widened by the sample's range

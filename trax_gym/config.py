@@ -283,12 +283,25 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
     return value
 
 
-def to_mapping(obj: Any) -> Any:
-    """A dataclass (tree) as plain YAML-ready data: tuples become lists, floats stay floats."""
+def omitted(f: dataclasses.Field, obj: Any) -> bool:
+    """Whether field ``f`` of ``obj`` is left out of its written form and its identity: a field
+    marked ``omit_when_default`` in its metadata that holds its default (a field added later, so
+    that files and scenario identities from before it stay as they were)."""
+    return bool(f.metadata.get("omit_when_default")) and getattr(obj, f.name) == f.default
+
+
+def to_mapping(obj: Any, *, complete: bool = False) -> Any:
+    """A dataclass (tree) as plain YAML-ready data: tuples become lists, floats stay floats.
+    Fields :func:`omitted` at their default are left out unless ``complete`` (as
+    :func:`merge` needs them, to accept an override of one)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return {f.name: to_mapping(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+        return {
+            f.name: to_mapping(getattr(obj, f.name), complete=complete)
+            for f in dataclasses.fields(obj)
+            if f.init and (complete or not omitted(f, obj))
+        }
     if isinstance(obj, (tuple, list)):
-        return [to_mapping(v) for v in obj]
+        return [to_mapping(v, complete=complete) for v in obj]
     return obj
 
 

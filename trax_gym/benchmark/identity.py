@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from trax_gym.config import omitted
 from trax_gym.scenarios import Scenario
 
 DIGITS = 12
@@ -26,7 +27,11 @@ DIGITS = 12
 def _canonical(value: Any) -> Any:
     """JSON-able form with floats as ``repr`` (exact) and tuples as lists."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {
+            f.name: _canonical(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not omitted(f, value)
+        }
     if isinstance(value, dict):
         return {str(k): _canonical(v) for k, v in sorted(value.items())}
     if isinstance(value, (list, tuple)):

@@ -135,7 +135,11 @@ class DynamicsFit:
     """τ_b of the stops [s], one value per drive."""
 
     def overrides(self) -> dict:
-        """The profile sections these fits set (``steering``, ``turn_slowdown``)."""
+        """The profile sections these fits set (``steering``, ``turn_slowdown``).
+
+        ``steering.delay`` and ``slew_rate`` are the means over every step (what a consumer
+        of one value per chair reads); with both sides fitted, ``steering.sides`` holds each
+        side's value and interval, which the simulator's controller then models per side."""
         out: dict = {}
         if self.delay and self.slew:
             n = sum(i.samples for i in self.delay.values())
@@ -143,6 +147,16 @@ class DynamicsFit:
                 "delay": sum(i.value * i.samples for i in self.delay.values()) / n,
                 "slew_rate": sum(i.value * i.samples for i in self.slew.values()) / n,
             }
+            if set(self.delay) == set(self.slew) == {"left", "right"}:
+                out["steering"]["sides"] = {
+                    side: {
+                        "delay": self.delay[side].value,
+                        "slew_rate": self.slew[side].value,
+                        "delay_interval": [self.delay[side].low, self.delay[side].high],
+                        "slew_interval": [self.slew[side].low, self.slew[side].high],
+                    }
+                    for side in ("left", "right")
+                }
         if self.max_drop is not None and self.turn_delay is not None:
             out["turn_slowdown"] = {
                 "max_drop": self.max_drop.value,

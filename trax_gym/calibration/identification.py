@@ -431,6 +431,7 @@ def fit_steering(sigs: Sequence[Signals], base: SteeringModel, wheelbase: float)
             delay=base.delay,
             slew_rate=base.slew_rate,
             drift_std=drift_std,
+            sides=base.sides,
         )
 
     others = [p for p in points if round(p.u1, 6) != u1_ref and abs(p.phi) > floor]

@@ -23,6 +23,13 @@ delay and by the drive's turn delay:
     V   ← V_t + (V − V_t) exp(−dt/τ_drive)       otherwise (exact first-order step)
     φ_t  = φ(u2_s, u1) from (4.6), or the drive's current drift angle inside the dead band
     φ   ← φ + clip(φ_t − φ, ±slew dt)
+
+Where the profile gives the steering a delay and slew rate per side (``steering.sides``, as
+``identify`` writes them), a movement of the wheels on the left (the larger of |φ|, |φ_t| on the
+left, φ > 0) takes the left delay and slew, one on the right the right ones: the command delayed
+by the left delay moves the wheels where it moves them on the left, else the one delayed by the
+right delay where it moves them on the right, else the wheels hold. With equal sides this is the
+model above, computed by the same instructions.
 """
 
 from __future__ import annotations
@@ -119,7 +126,25 @@ N_STATE = 5
 K_A1, K_A2, K_U1_STOP, K_U1_SAT, K_PHI_LMAX, K_PHI_RMAX, K_MAX_DROP = range(7)
 K_STEER_DELAY, K_TURN_DELAY, K_SLEW, K_LINEAR_BELOW, K_DRIFT_STD = range(7, 12)
 K_SPEED_FACTOR, K_TAU, K_RAMP = range(12, 15)
-N_K = 15
+K_PER_SIDE, K_DELAY_L, K_DELAY_R, K_SLEW_L, K_SLEW_R = range(15, 20)
+N_K = 20
+
+
+@njit(cache=True)
+def side_of(phi: float, target: float) -> int:
+    """+1 (left) or −1 (right): the side a movement of the wheels from φ to ``target`` [rad]
+    belongs to — that of the larger angle, ties to the right (as the identification assigns a
+    step to a side, :mod:`trax_gym.calibration.dynamics`)."""
+    return 1 if max(phi, target) > -min(phi, target) else -1
+
+
+@njit(cache=True)
+def _command_angle(u2, u1, state, steer_p):
+    """φ commanded by a delayed (u1, u2) without changing the state: the tansig (4.6), or the
+    current drift angle inside the dead band."""
+    if abs(u2 * coupling_gain(u1, steer_p)) < steer_p[P_DEAD]:
+        return state[S_DRIFT]
+    return steering_angle_core(u2, u1, steer_p)
 
 
 @njit(cache=True)
@@ -144,6 +169,24 @@ def controller_kernel(
         i_s = (head - steer_delay) % n_hist
         i_t = (head - turn_delay) % n_hist
         u1_s, u2_s, u2_t = u1_hist[i_s], u2_hist[i_s], u2_hist[i_t]
+        slew = k[K_SLEW]
+        hold = False
+        if k[K_PER_SIDE] != 0.0:
+            # Per side: the command delayed by the left delay moves the wheels if it moves them
+            # on the left, the one delayed by the right delay if it moves them on the right;
+            # when neither does, the wheels hold.
+            i_l = (head - int(k[K_DELAY_L])) % n_hist
+            i_r = (head - int(k[K_DELAY_R])) % n_hist
+            phi_now = state[S_PHI]
+            phi_l = _command_angle(u2_hist[i_l], u1_hist[i_l], state, steer_p)
+            phi_r = _command_angle(u2_hist[i_r], u1_hist[i_r], state, steer_p)
+            if phi_l != phi_now and side_of(phi_now, phi_l) > 0:
+                i_s, slew = i_l, k[K_SLEW_L]
+            elif phi_r != phi_now and side_of(phi_now, phi_r) < 0:
+                i_s, slew = i_r, k[K_SLEW_R]
+            else:
+                hold = True
+            u1_s, u2_s = u1_hist[i_s], u2_hist[i_s]
 
         # Speed: target with the drive's factor and the (delayed) slow-down in turns.
         v_ss = k[K_SPEED_FACTOR] * steady_speed_core(
@@ -160,18 +203,19 @@ def controller_kernel(
         state[S_V] = v
 
         # Steering: delayed command, drift inside the dead band, slew-rate limit.
-        if abs(u2_s * coupling_gain(u1_s, steer_p)) < steer_p[P_DEAD]:
-            if state[S_IN_DEAD] == 0.0:
-                state[S_DRIFT] = k[K_DRIFT_STD] * drift_normal
-                state[S_IN_DEAD] = 1.0
-            phi_cmd = state[S_DRIFT]
-        else:
-            state[S_IN_DEAD] = 0.0
-            phi_cmd = steering_angle_core(u2_s, u1_s, steer_p)
         phi = state[S_PHI]
-        step = k[K_SLEW] * dt
-        phi = phi + min(max(phi_cmd - phi, -step), step)
-        state[S_PHI] = phi
+        if not hold:
+            if abs(u2_s * coupling_gain(u1_s, steer_p)) < steer_p[P_DEAD]:
+                if state[S_IN_DEAD] == 0.0:
+                    state[S_DRIFT] = k[K_DRIFT_STD] * drift_normal
+                    state[S_IN_DEAD] = 1.0
+                phi_cmd = state[S_DRIFT]
+            else:
+                state[S_IN_DEAD] = 0.0
+                phi_cmd = steering_angle_core(u2_s, u1_s, steer_p)
+            step = slew * dt
+            phi = phi + min(max(phi_cmd - phi, -step), step)
+            state[S_PHI] = phi
 
         v_out[tick] = v
         phi_out[tick] = phi
@@ -204,12 +248,18 @@ class PermobilController:
             speed.u1_sat,
         )
         k[K_PHI_LMAX], k[K_PHI_RMAX] = steering.phi_left_max, steering.phi_right_max
-        k[K_MAX_DROP], k[K_SLEW] = slowdown.max_drop, steering.slew_rate
-        k[K_STEER_DELAY] = round(steering.delay / tick)
+        k[K_MAX_DROP], k[K_SLEW] = slowdown.max_drop, steering.side_slew("left")
+        k[K_STEER_DELAY] = round(steering.side_delay("left") / tick)
         k[K_LINEAR_BELOW], k[K_DRIFT_STD] = acceleration.linear_below_u1, steering.drift_std
+        if not steering.symmetric:
+            k[K_PER_SIDE] = 1.0
+            k[K_DELAY_L] = round(steering.side_delay("left") / tick)
+            k[K_DELAY_R] = round(steering.side_delay("right") / tick)
+            k[K_SLEW_L], k[K_SLEW_R] = steering.side_slew("left"), steering.side_slew("right")
         self._k = k
         self._steer_p = np.array(steering.vector)
-        n_hist = round(max(steering.delay, slowdown.delay[1]) / tick) + 2
+        longest = max(steering.side_delay("left"), steering.side_delay("right"))
+        n_hist = round(max(longest, slowdown.delay[1]) / tick) + 2
         self._u1_hist = np.zeros(n_hist)
         self._u2_hist = np.zeros(n_hist)
         self._state = np.zeros(N_STATE)

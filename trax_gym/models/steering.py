@@ -21,7 +21,7 @@ identity for k = 0 or u1 = u1_ref.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -147,6 +147,49 @@ class TansigSide:
         return cls(c1=c1, c2=steepness, c3=centre, c4=-2.0 * c1 * s(u2_zero))
 
 
+SIDE_KEEP = {"omit_when_default": True}
+"""Field metadata: left out of a profile's written form and of a scenario's identity while it
+holds its default, so that adding such a field changes neither old files nor old seeds."""
+
+
+@dataclass(frozen=True)
+class SideDynamics:
+    """The steering dynamics of one side (§4.3.1, §5.3): a step of u2 into or out of that side's
+    lock waits ``delay`` and then turns the wheels at ``slew_rate``."""
+
+    delay: float
+    """Delay from a change of u2 to the wheels starting to move [s]."""
+    slew_rate: float
+    """Largest rate of change of the steering angle [rad/s]."""
+    delay_interval: tuple[float, float] | None = None
+    """Interval [low, high] of the identified delay [s] (kept for the record; not simulated)."""
+    slew_interval: tuple[float, float] | None = None
+    """Interval [low, high] of the identified slew rate [rad/s] (for the record)."""
+
+    def __post_init__(self) -> None:
+        check_finite("delay", self.delay, nonneg=True)
+        check(self.slew_rate > 0, "slew_rate", self.slew_rate, "must be > 0 (.inf for instant)")
+        for name in ("delay_interval", "slew_interval"):
+            iv = getattr(self, name)
+            if iv is not None:
+                check(
+                    all(math.isfinite(v) for v in iv) and iv[0] <= iv[1],
+                    name,
+                    list(iv),
+                    "must be [low, high] with low <= high",
+                )
+
+
+@dataclass(frozen=True)
+class SteeringSides:
+    """Per-side steering dynamics: which side a movement of the wheels belongs to is decided as
+    the identification decides it for a step (:mod:`trax_gym.calibration.dynamics`): the side
+    of the larger of |φ| and |φ_target|, ties to the right."""
+
+    left: SideDynamics
+    right: SideDynamics
+
+
 @dataclass(frozen=True)
 class SteeringModel:
     """Steering model (4.6) with its dynamics as the chair shows them (§4.3, §5.3)."""
@@ -171,6 +214,9 @@ class SteeringModel:
     """Largest rate of change of the steering angle [rad/s]; .inf for instantaneous."""
     drift_std: float
     """Std of the straight-line drift angle inside the dead band [rad]; redrawn each entry."""
+    sides: SteeringSides | None = field(default=None, metadata=SIDE_KEEP)
+    """Delay and slew per side (left for φ > 0), as ``identify`` writes them; None: ``delay``
+    and ``slew_rate`` for both sides (symmetric)."""
 
     def __post_init__(self) -> None:
         check_finite("dead_band", self.dead_band, nonneg=True)
@@ -195,6 +241,22 @@ class SteeringModel:
         check_finite("drift_std", self.drift_std, nonneg=True)
         check(self.phi_left_max > 0, "left", self.left, "gives no left turn at u2_left_sat")
         check(self.phi_right_max < 0, "right", self.right, "gives no right turn at u2_right_sat")
+
+    def side_delay(self, side: str) -> float:
+        """The steering delay [s] of ``side`` (``left``: φ > 0, ``right``)."""
+        return self.delay if self.sides is None else getattr(self.sides, side).delay
+
+    def side_slew(self, side: str) -> float:
+        """The slew rate [rad/s] of ``side``."""
+        return self.slew_rate if self.sides is None else getattr(self.sides, side).slew_rate
+
+    @property
+    def symmetric(self) -> bool:
+        """Whether both sides have the same delay and slew rate (the model of ``delay`` and
+        ``slew_rate`` alone)."""
+        return self.side_delay("left") == self.side_delay("right") and self.side_slew(
+            "left"
+        ) == self.side_slew("right")
 
     @cached_property
     def vector(self) -> np.ndarray:

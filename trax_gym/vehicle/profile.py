@@ -244,7 +244,7 @@ class VehicleProfile:
     ) -> VehicleProfile:
         """A copy with some values replaced, e.g. ``{"truth": {"slip_std": 0.01}}``."""
         try:
-            data = merge(self.to_mapping(), overrides)
+            data = merge(to_mapping(self, complete=True), overrides)
         except ConfigError as exc:
             raise exc.located(source=source) from None
         return VehicleProfile.from_mapping(data, source=source)
