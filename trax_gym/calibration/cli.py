@@ -5,6 +5,7 @@
     trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
     trax-gym replay LOG [--profile P] [--scenario S] --out DIR
     trax-gym export LOG --to mcap [--out FILE.mcap] [--scenario S]
+    trax-gym export RUN --to mcap [--out DIR]
     trax-gym import BAG --odom TOPIC [--scan TOPIC] [--cmd TOPIC] [--joints TOPIC] --out LOG
 
 LOG may be a drive log or a folder of them (``*.jsonl``); each command picks the drives it
@@ -58,11 +59,21 @@ def add_commands(sub) -> None:  # sub: argparse's _SubParsersAction
     rep.add_argument("--scenario", help="scenario name or YAML whose map to replay on")
     rep.add_argument("--out", required=True, help="folder for the replayed log, errors and plots")
     rep.set_defaults(handler=_replay)
-    exp = sub.add_parser("export", help="write a drive log as MCAP with Foxglove's schemas")
-    exp.add_argument("log", help="drive log to export")
+    exp = sub.add_parser(
+        "export", help="write a drive log or a benchmark run as MCAP with Foxglove's schemas"
+    )
+    exp.add_argument(
+        "log", help="drive log, or a benchmark run (its folder or episodes.jsonl) to export"
+    )
     exp.add_argument("--to", required=True, choices=["mcap"], help="format to write")
-    exp.add_argument("--out", help="file to write (default: the log's name with .mcap)")
-    exp.add_argument("--scenario", help="scenario whose map, path and checkpoints to include")
+    exp.add_argument(
+        "--out",
+        help="file to write (default: the log's name with .mcap); for a run, the folder for one "
+        "file per episode (default: RUN/mcap)",
+    )
+    exp.add_argument(
+        "--scenario", help="scenario whose map, path and checkpoints to include (drive logs)"
+    )
     exp.set_defaults(handler=_export)
     imp = sub.add_parser("import", help="read a ROS 1 or ROS 2 bag into a drive log")
     imp.add_argument("bag", help="ROS 1 .bag file or ROS 2 bag folder")
@@ -279,7 +290,16 @@ def _replay(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from trax_gym.formats.mcap_export import default_out, export_mcap
+    from trax_gym.formats.mcap_run import export_run_mcap, is_run
 
+    if is_run(args.log):
+        if args.scenario:
+            raise ValueError("--scenario: a run's episodes name their own scenarios")
+        written = export_run_mcap(args.log, args.out)
+        messages = sum(sum(c.values()) for c in written.values())
+        folder = next(iter(written)).parent
+        print(f"wrote {len(written)} episodes into {folder} ({messages} messages)")
+        return 0
     out = args.out or default_out(args.log)
     counts = export_mcap(args.log, out, scenario=args.scenario)
     print(f"wrote {out}: " + ", ".join(f"{t} {n}" for t, n in sorted(counts.items())))

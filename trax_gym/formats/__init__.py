@@ -1,5 +1,6 @@
-"""Robotics log formats: drive logs to MCAP for Foxglove (:mod:`.mcap_export`) and ROS 1 / ROS 2
-bags into drive logs (:mod:`.rosbag_import`).
+"""Robotics log formats: drive logs to MCAP for Foxglove (:mod:`.mcap_export`), a benchmark
+run's episodes to MCAP (:mod:`.mcap_run`) and ROS 1 / ROS 2 bags into drive logs
+(:mod:`.rosbag_import`).
 
 Their libraries are the ``formats`` extra (``pip install 'trax-gym[formats]'``); each module
 imports them lazily through :func:`require_formats`, which names the extra when one is missing.

@@ -23,8 +23,10 @@ topic          schema                   content
 /events        foxglove.Log             the log's events (safety stops, notes)
 ============== ======================== ==========================================================
 
-Frame ``map`` is the simulator's world frame; the odometry starts at the start pose in it, as the
-simulator's does. Times: the log's ``created`` stamp plus each record's ``t``.
+A benchmark run's episodes are written by :mod:`trax_gym.formats.mcap_run` (``trax-gym export
+RUN --to mcap``), with the helpers here. Frame ``map`` is the simulator's world frame; the
+odometry starts at the start pose in it, as the simulator's does. Times: the log's ``created``
+stamp plus each record's ``t``.
 """
 
 from __future__ import annotations
@@ -50,6 +52,154 @@ COMMAND_SCHEMA = {
     "properties": {"u1": {"type": "number"}, "u2": {"type": "number"}},
     "required": ["u1", "u2"],
 }
+
+
+def quaternion_z(yaw: float):
+    """The rotation by ``yaw`` [rad] about z as a Foxglove quaternion."""
+    from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+
+    return Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw))
+
+
+def planar_pose(x: float, y: float, yaw: float):
+    """A Foxglove pose in the plane: (x, y) [m] and heading ``yaw`` [rad]."""
+    from foxglove_schemas_protobuf.Pose_pb2 import Pose
+    from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+
+    return Pose(position=Vector3(x=x, y=y, z=0.0), orientation=quaternion_z(yaw))
+
+
+def static_messages(grid: GridMap | None, path: GlobalPath | None, ts) -> list[tuple[str, Any]]:
+    """The messages written once at the start, stamped ``ts``: ``/map`` (the occupancy grid),
+    ``/path`` (the global path through the checkpoint centres, each pose heading along its
+    leg) and ``/checkpoints`` (the circles as flat cylinders), where there is a map and a path."""
+    from foxglove_schemas_protobuf.Color_pb2 import Color
+    from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+    from foxglove_schemas_protobuf.Grid_pb2 import Grid
+    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
+    from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
+    from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+    from foxglove_schemas_protobuf.Vector2_pb2 import Vector2
+    from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+
+    out: list[tuple[str, Any]] = []
+    if grid is not None:
+        ox, oy, oyaw = grid.origin
+        cols = grid.shape[1]
+        out.append(
+            (
+                "/map",
+                Grid(
+                    timestamp=ts,
+                    frame_id="map",
+                    pose=planar_pose(ox, oy, oyaw),
+                    column_count=cols,
+                    cell_size=Vector2(x=grid.resolution, y=grid.resolution),
+                    row_stride=cols,
+                    cell_stride=1,
+                    fields=[
+                        PackedElementField(
+                            name="occupancy", offset=0, type=PackedElementField.NumericType.INT8
+                        )
+                    ],
+                    data=np.ascontiguousarray(grid.cells, dtype=np.int8).tobytes(),
+                ),
+            )
+        )
+    if path is not None:
+        cps = path.checkpoints
+        xy = np.array([[c.x, c.y] for c in cps])
+        seg = np.diff(xy, axis=0)
+        heading = np.arctan2(seg[:, 1], seg[:, 0])
+        heading = np.append(heading, heading[-1])  # the goal keeps the last leg's heading
+        out.append(
+            (
+                "/path",
+                PosesInFrame(
+                    timestamp=ts,
+                    frame_id="map",
+                    poses=[
+                        planar_pose(float(x), float(y), float(h)) for (x, y), h in zip(xy, heading)
+                    ],
+                ),
+            )
+        )
+        out.append(
+            (
+                "/checkpoints",
+                SceneUpdate(
+                    entities=[
+                        SceneEntity(
+                            timestamp=ts,
+                            frame_id="map",
+                            id="checkpoints",
+                            cylinders=[
+                                CylinderPrimitive(
+                                    pose=planar_pose(c.x, c.y, 0.0),
+                                    size=Vector3(x=2 * c.radius, y=2 * c.radius, z=0.02),
+                                    bottom_scale=1.0,
+                                    top_scale=1.0,
+                                    color=Color(r=0.1, g=0.7, b=0.2, a=0.5),
+                                )
+                                for c in cps
+                            ],
+                        )
+                    ]
+                ),
+            )
+        )
+    return out
+
+
+class McapOut:
+    """An MCAP writer with one protobuf channel per topic (schemas registered on first use), a
+    JSON channel for the commands, and the count of messages per topic."""
+
+    def __init__(self, fh: Any):
+        from mcap.writer import Writer
+
+        self.writer = Writer(fh)
+        self.writer.start(profile="", library="trax-gym")
+        self.channels: dict[str, int] = {}
+        self.counts: Counter[str] = Counter()
+
+    def put(self, topic: str, message: Any, ns: int) -> None:
+        """Write a protobuf ``message`` on ``topic`` at ``ns`` [ns since the epoch]."""
+        from mcap.well_known import MessageEncoding
+        from mcap_protobuf.schema import register_schema
+
+        if topic not in self.channels:
+            sid = register_schema(self.writer, type(message))
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding=MessageEncoding.Protobuf, schema_id=sid
+            )
+        self._add(self.channels[topic], topic, message.SerializeToString(), ns)
+
+    def put_json(self, topic: str, schema: dict, value: Any, ns: int) -> None:
+        """Write ``value`` as JSON on ``topic`` (JSON Schema ``schema``, registered once)."""
+        from mcap.well_known import MessageEncoding, SchemaEncoding
+
+        if topic not in self.channels:
+            sid = self.writer.register_schema(
+                name=schema["title"],
+                encoding=SchemaEncoding.JSONSchema,
+                data=json.dumps(schema).encode(),
+            )
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding=MessageEncoding.JSON, schema_id=sid
+            )
+        self._add(self.channels[topic], topic, json.dumps(value).encode(), ns)
+
+    def _add(self, channel: int, topic: str, data: bytes, ns: int) -> None:
+        self.writer.add_message(
+            channel_id=channel, log_time=ns, publish_time=ns, data=data, sequence=self.counts[topic]
+        )
+        self.counts[topic] += 1
+
+    def finish(self) -> dict[str, int]:
+        self.writer.finish()
+        return dict(self.counts)
 
 
 def _stamp(log: DriveLog) -> int:
@@ -99,26 +249,12 @@ def export_mcap(
     require_formats("mcap", "export --to mcap")
     require_formats("mcap_protobuf", "export --to mcap")
     require_formats("foxglove_schemas_protobuf", "export --to mcap")
-    from foxglove_schemas_protobuf.Color_pb2 import Color
-    from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
-    from foxglove_schemas_protobuf.Grid_pb2 import Grid
     from foxglove_schemas_protobuf.LaserScan_pb2 import LaserScan
     from foxglove_schemas_protobuf.Log_pb2 import Log
     from foxglove_schemas_protobuf.Odometry_pb2 import Odometry
-    from foxglove_schemas_protobuf.PackedElementField_pb2 import PackedElementField
-    from foxglove_schemas_protobuf.Pose_pb2 import Pose
     from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-    from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
-    from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
-    from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
-    from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
-    from foxglove_schemas_protobuf.Vector2_pb2 import Vector2
     from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
-    from google.protobuf.timestamp_pb2 import Timestamp
-    from mcap.well_known import MessageEncoding, SchemaEncoding
-    from mcap.writer import Writer
-    from mcap_protobuf.schema import register_schema
 
     log = read_drive_log(log_path)
     log.require(records=1)
@@ -127,51 +263,14 @@ def export_mcap(
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
 
-    def stamp(t: float) -> tuple[int, Timestamp]:
-        ns = t0 + round(t * 1e9)
-        ts = Timestamp()
-        ts.FromNanoseconds(ns)
-        return ns, ts
+    def stamp(t: float) -> tuple[int, Any]:
+        return stamp_ns(t0 + round(t * 1e9))
 
-    def pose(x: float, y: float, yaw: float) -> Pose:
-        return Pose(
-            position=Vector3(x=x, y=y, z=0.0),
-            orientation=Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * yaw), w=math.cos(0.5 * yaw)),
-        )
-
-    counts: Counter[str] = Counter()
+    pose = planar_pose
     with out.open("wb") as fh:
-        writer = Writer(fh)
-        writer.start(profile="", library="trax-gym")
-        channels: dict[str, int] = {}
-
-        def channel(topic: str, message_type: Any) -> int:
-            if topic not in channels:
-                sid = register_schema(writer, message_type)
-                channels[topic] = writer.register_channel(
-                    topic=topic, message_encoding=MessageEncoding.Protobuf, schema_id=sid
-                )
-            return channels[topic]
-
-        def put(topic: str, message: Any, ns: int) -> None:
-            writer.add_message(
-                channel_id=channel(topic, type(message)),
-                log_time=ns,
-                publish_time=ns,
-                data=message.SerializeToString(),
-                sequence=counts[topic],
-            )
-            counts[topic] += 1
-
-        cmd_schema = writer.register_schema(
-            name="trax_gym.Command",
-            encoding=SchemaEncoding.JSONSchema,
-            data=json.dumps(COMMAND_SCHEMA).encode(),
-        )
-        cmd_channel = writer.register_channel(
-            topic="/cmd", message_encoding=MessageEncoding.JSON, schema_id=cmd_schema
-        )
-        writer.add_metadata(
+        mc = McapOut(fh)
+        put = mc.put
+        mc.writer.add_metadata(
             "trax-gym drive log",
             {
                 "source": log.header.source,
@@ -181,66 +280,8 @@ def export_mcap(
             },
         )
         ns0, ts0 = stamp(float(log.t[0]))
-        if grid is not None:
-            ox, oy, oyaw = grid.origin
-            cols = grid.shape[1]
-            put(
-                "/map",
-                Grid(
-                    timestamp=ts0,
-                    frame_id="map",
-                    pose=pose(ox, oy, oyaw),
-                    column_count=cols,
-                    cell_size=Vector2(x=grid.resolution, y=grid.resolution),
-                    row_stride=cols,
-                    cell_stride=1,
-                    fields=[
-                        PackedElementField(
-                            name="occupancy", offset=0, type=PackedElementField.NumericType.INT8
-                        )
-                    ],
-                    data=np.ascontiguousarray(grid.cells, dtype=np.int8).tobytes(),
-                ),
-                ns0,
-            )
-        if path is not None:
-            cps = path.checkpoints
-            xy = np.array([[c.x, c.y] for c in cps])
-            seg = np.diff(xy, axis=0)
-            heading = np.arctan2(seg[:, 1], seg[:, 0])
-            heading = np.append(heading, heading[-1])  # the goal keeps the last leg's heading
-            put(
-                "/path",
-                PosesInFrame(
-                    timestamp=ts0,
-                    frame_id="map",
-                    poses=[pose(float(x), float(y), float(h)) for (x, y), h in zip(xy, heading)],
-                ),
-                ns0,
-            )
-            put(
-                "/checkpoints",
-                SceneUpdate(
-                    entities=[
-                        SceneEntity(
-                            timestamp=ts0,
-                            frame_id="map",
-                            id="checkpoints",
-                            cylinders=[
-                                CylinderPrimitive(
-                                    pose=pose(c.x, c.y, 0.0),
-                                    size=Vector3(x=2 * c.radius, y=2 * c.radius, z=0.02),
-                                    bottom_scale=1.0,
-                                    top_scale=1.0,
-                                    color=Color(r=0.1, g=0.7, b=0.2, a=0.5),
-                                )
-                                for c in cps
-                            ],
-                        )
-                    ]
-                ),
-                ns0,
-            )
+        for topic, message in static_messages(grid, path, ts0):
+            put(topic, message, ns0)
         lx, ly, lyaw = _laser_mount(log)
         put(
             "/tf",
@@ -249,7 +290,7 @@ def export_mcap(
                 parent_frame_id="base_link",
                 child_frame_id="laser",
                 translation=Vector3(x=lx, y=ly, z=0.0),
-                rotation=pose(0.0, 0.0, lyaw).orientation,
+                rotation=quaternion_z(lyaw),
             ),
             ns0,
         )
@@ -270,7 +311,7 @@ def export_mcap(
                     parent_frame_id="map",
                     child_frame_id="base_link",
                     translation=Vector3(x=x, y=y, z=0.0),
-                    rotation=pose(0.0, 0.0, th).orientation,
+                    rotation=quaternion_z(th),
                 ),
                 ns,
             )
@@ -309,22 +350,23 @@ def export_mcap(
                 )
             if np.isfinite(log.u[k]).all():
                 u1, u2 = (float(a) for a in log.u[k])
-                writer.add_message(
-                    channel_id=cmd_channel,
-                    log_time=ns,
-                    publish_time=ns,
-                    data=json.dumps({"u1": u1, "u2": u2}).encode(),
-                    sequence=counts["/cmd"],
-                )
-                counts["/cmd"] += 1
+                mc.put_json("/cmd", COMMAND_SCHEMA, {"u1": u1, "u2": u2}, ns)
             for text in rows_events.get(k, []):
                 put(
                     "/events",
                     Log(timestamp=ts, level=Log.Level.INFO, message=text, name="trax-gym"),
                     ns,
                 )
-        writer.finish()
-    return dict(counts)
+        return mc.finish()
+
+
+def stamp_ns(ns: int) -> tuple[int, Any]:
+    """(ns, the protobuf Timestamp of ``ns`` nanoseconds since the epoch)."""
+    from google.protobuf.timestamp_pb2 import Timestamp
+
+    ts = Timestamp()
+    ts.FromNanoseconds(ns)
+    return ns, ts
 
 
 def default_out(log_path: str | Path) -> Path:
