@@ -5,8 +5,9 @@
 One replanning cycle = the local obstacle layer from a laser scan plus the rollout, footprint
 check and criterion of every candidate (BaseTrajectoryPlanner.replan). Scene: ChairsInCorridor
 (seed 3) a few metres in, the trax profile. Three sizes: 2,000 candidates over a 56-step horizon
-(the first 2,000 of a 7-angle, 4-piece tree), the default tree (PlannerParams()), and the
-thesis-sized tree (THESIS_SIZED). Medians over ``--cycles`` cycles; the last line is one JSON
+(the first 2,000 of a 7-angle, 4-piece tree), the default tree (PlannerParams()), each also
+``delay_aware`` (the wheels predicted behind the steering delay and slew), and the thesis-sized
+tree (THESIS_SIZED). Medians over ``--cycles`` cycles; the last line is one JSON
 object.
 """
 
@@ -17,6 +18,7 @@ import json
 import os
 import statistics
 import time
+from dataclasses import replace
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 if hasattr(os, "sched_setaffinity"):
@@ -35,6 +37,16 @@ def scene():
     for _ in range(20):
         obs, *_ = env.step(np.array([0.15, 0.0], np.float32))
     return env, obs
+
+
+def truncated(planner: BaseTrajectoryPlanner, n: int) -> BaseTrajectoryPlanner:
+    """The planner with only the first ``n`` base trajectories of its tree."""
+    planner._tree_u2 = planner._tree_u2[:n]
+    planner._tree_phi = planner._tree_phi[:n].copy()
+    planner._tree_tan = planner._tree_tan[:n].copy()
+    planner._score, planner._collided = np.empty(n), np.empty(n, dtype=np.bool_)
+    planner._end, planner._switched = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
+    return planner
 
 
 def time_cycles(planner: BaseTrajectoryPlanner, obs, cycles: int) -> float:
@@ -56,15 +68,21 @@ def main() -> None:
     env, obs = scene()
     prior = Prior.from_scenario(env.scenario)
     results = {}
-    sized = BaseTrajectoryPlanner(
-        prior, PlannerParams(levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6))
-    )
-    sized._tree_u2, sized._tree_tan = sized._tree_u2[:2000], sized._tree_tan[:2000].copy()
-    sized._score, sized._collided = np.empty(2000), np.empty(2000, dtype=np.bool_)
-    sized._end, sized._switched = np.empty((2000, 3)), np.empty(2000, dtype=np.bool_)
+    sized = PlannerParams(levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6), delay_aware=False)
     for key, planner in (
-        ("replan_ms_2000x56", sized),
-        ("replan_ms_default", BaseTrajectoryPlanner(prior)),
+        ("replan_ms_2000x56", truncated(BaseTrajectoryPlanner(prior, sized), 2000)),
+        (
+            "replan_ms_2000x56_delay_aware",
+            truncated(BaseTrajectoryPlanner(prior, replace(sized, delay_aware=True)), 2000),
+        ),
+        (
+            "replan_ms_default",
+            BaseTrajectoryPlanner(prior, replace(PlannerParams(), delay_aware=False)),
+        ),
+        (
+            "replan_ms_default_delay_aware",
+            BaseTrajectoryPlanner(prior, replace(PlannerParams(), delay_aware=True)),
+        ),
         ("replan_ms_thesis", BaseTrajectoryPlanner(prior, THESIS_SIZED)),
     ):
         ms = time_cycles(planner, obs, args.cycles)

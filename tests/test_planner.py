@@ -260,3 +260,106 @@ def test_replanning_by_distance(ideal):
         plans += planner.plan is not before
         frame = env_chair.step(float(action[0]), float(action[1]))
     assert 6 <= plans <= 8  # the first plan, then one per 0.3 m
+
+
+# -- the controller's lags in the prediction (delay_aware) -----------------------------------------
+
+LAGGED = {
+    "steering": {
+        "delay": 0.3,
+        "slew_rate": 0.8,
+        "sides": {
+            "left": {"delay": 0.2, "slew_rate": 1.0},
+            "right": {"delay": 0.4, "slew_rate": 0.6},
+        },
+    },
+    "acceleration": {"time_constant": [0.0, 0.9]},
+}
+"""The ideal chair (no noise, no spread, no slow-down) with a steering delay and slew rate per
+side and a braking lag: the prediction's only differences from the simulator are what it models."""
+
+
+def _predicted_poses(planner, start, u2, phi_now):
+    """The planner's rollout of one u2 sequence [horizon] from ``start`` [horizon, 3]."""
+    phi = planner._steering.angle(u2, planner.params.u1)
+    tan = planner.predicted_tangents(phi[None, :], phi_now)
+    poses = np.empty((1, len(u2), 3))
+    planner.evaluate(start, planner._intended_speed, tan, planner._map_occ, poses)
+    return poses[0]
+
+
+def test_the_delay_aware_prediction_follows_the_simulator_with_lags_per_side(ideal):
+    chair_profile = ideal.with_overrides(LAGGED)
+    occ = np.zeros((200, 400), dtype=bool)
+    grid = GridMap.from_occupancy(occ, 0.05)
+    _, path = corridor_prior(ideal)
+    params = dataclasses.replace(THESIS_SIZED, predict_periods=1, horizon=60, pieces=4)
+    prior = Prior(grid, path, chair_profile)
+    aware = BaseTrajectoryPlanner(prior, dataclasses.replace(params, delay_aware=True))
+    blind = BaseTrajectoryPlanner(prior, params)
+    u2 = np.repeat([0.09, -0.11, 0.0, 0.05], 15)  # left lock, right lock, straight, half left
+    start = np.array([3.0, 5.0, 0.2])
+    got = {p: _predicted_poses(p, start, u2, 0.0) for p in (aware, blind)}
+    chair = SimChair(grid, chair_profile, start_pose=tuple(start))
+    chair.reset(seed=0)
+    err = {p: [] for p in got}
+    wheels = []
+    phi = aware._steering.angle(u2, aware.params.u1)
+    for k, u in enumerate(u2):
+        chair.step(aware.params.u1, float(u))
+        aware._command(float(phi[k]))  # the planner's own model of the wheels, period by period
+        wheels.append(aware.wheels - chair.controller.steering_angle_now)
+        for p in got:
+            err[p].append(float(np.hypot(*(chair.truth().pose[:2] - got[p][k, :2]))))
+    # The model's angle is the controller's at each period's end, except after the wheels change
+    # side (and slew rate) within a period, until they reach their target: the model changes it
+    # at the period's end, 0.04 rad off for the 23 periods of the slew from left to right lock.
+    wheels = np.abs(wheels)
+    assert wheels.max() < 0.05 and np.count_nonzero(wheels > 1e-9) <= 25
+    # The simulator's chassis follows one physics step (0.02 s, 6 mm) late, and its wheels
+    # change side (and slew rate) within a control period where the prediction changes them at
+    # its end: 4 cm after 6 s (1.8 m) through two changes of lock. Blind to the lags: 33 cm.
+    assert max(err[aware]) < 0.05
+    assert max(err[blind]) > 0.3 > 6 * max(err[aware])
+
+
+def test_the_delay_aware_prediction_starts_from_the_wheels_and_the_commands_sent(trax):
+    grid = GridMap.from_occupancy(np.zeros((200, 400), dtype=bool), 0.05)  # 20 m x 10 m, open
+    _, path = corridor_prior(trax)
+    start = np.array([10.0, 5.0, 0.0])
+    aware = BaseTrajectoryPlanner(
+        Prior(grid, path, trax), dataclasses.replace(PlannerParams(), delay_aware=True)
+    )
+    n = aware.params.horizon
+    lock_left = np.full(n, trax.steering.u2_left_sat)
+    # the wheels at full right lock: a turn to the left first goes on turning right
+    right = trax.steering.phi_right_max
+    poses = _predicted_poses(aware, start, lock_left, right)
+    assert poses[0, 2] < 0.0 and poses[-1, 2] > 1.0
+    # the thesis's prediction turns left at once
+    blind = BaseTrajectoryPlanner(Prior(grid, path, trax))
+    assert _predicted_poses(blind, start, lock_left, right)[0, 2] > 0.0
+    # straight wheels, but a full right lock sent a period ago: still in the 0.2 s delay
+    aware._sent[:] = right
+    poses = _predicted_poses(aware, start, np.zeros(n), 0.0)
+    assert poses[0, 2] < 0.0
+    # the hard horizon covers the replanning interval and a stop at the slowest braking lag
+    tau_b = trax.acceleration.time_constant[1]
+    stop = (aware.params.replan_steps * 0.1 + 3 * tau_b) / aware._dt
+    assert aware.hard_steps >= math.ceil(stop - 1e-9)
+    assert blind.hard_steps == blind.params.hard_horizon
+
+
+def test_lagged_tangents_share_prefixes_exactly():
+    from trax_gym.planner.rollout import lagged_tangents
+
+    levels = np.array([-0.5, 0.0, 0.3, 0.6])
+    combos = np.array(list(__import__("itertools").product(range(4), repeat=3)))
+    cmds = np.ascontiguousarray(levels[np.repeat(combos, 5, axis=1)])
+    sent = np.array([0.1, -0.2, 0.3])
+    together = np.empty_like(cmds)
+    lagged_tangents(cmds, sent, 0.05, 2, 3, 1, 0.05, 0.1, together)
+    alone = np.empty_like(cmds)
+    for c in range(len(cmds)):
+        lagged_tangents(cmds[c : c + 1].copy(), sent, 0.05, 2, 3, 1, 0.05, 0.1, alone[c : c + 1])
+    np.testing.assert_array_equal(together, alone)

@@ -105,3 +105,37 @@ def test_the_benchmark_runs_any_agent_shielded_and_records_the_interventions():
     assert record.agent == "ppo+shield" and record.outcome != "collision"
     assert set(record.agent_stats) == {"passed", "replaced", "stopped"}
     assert sum(record.agent_stats.values()) == record.steps
+
+
+def test_the_steering_pipeline_is_per_side_where_the_profile_says():
+    """Commands still in the delay act for their side's delay: after 0.5 s of full right lock
+    sent, a right side with a 0.5 s delay keeps the wheels turning right five periods longer
+    than one with 0.1 s, and the chair swings further right while it coasts to a stop."""
+    env = gym.make("trax_gym/StraightCorridor-v0")
+    prior = Prior.from_scenario(env.unwrapped.scenario)
+    env.close()
+    grid, geometry = prior.grid, prior.profile.geometry
+    start = np.array([5.0, 0.9, 0.0])  # in the corridor's middle, heading along it
+
+    def swing(right_delay: float) -> float:
+        """The least gap [m] beside the chair's right side that the coast to a stop clears."""
+        sides = {
+            "left": {"delay": 0.1, "slew_rate": 0.8},
+            "right": {"delay": right_delay, "slew_rate": 0.8},
+        }
+        profile = prior.profile.with_overrides({"steering": {"sides": sides}})
+        p = Prior(grid, prior.path, profile)
+        shield = Shield(StraightAhead(p), p, ShieldParams(footprint_scale=1.0))
+        assert len(shield._sent) == round(right_delay / 0.1)  # the longer side's delay
+        shield._sent = [float(profile.steering.u2_right_sat)] * len(shield._sent)
+        for gap in np.arange(-0.1, 0.5, 0.01):
+            occ = np.zeros_like(shield._occ)
+            row = math.floor((start[1] - 0.5 * geometry.width - gap) / grid.resolution)
+            occ[: max(row, 0), :] = True  # a wall along the corridor, ``gap`` to the right
+            if shield.clear(start, 0.5, 0.0, np.array([[0.0, 0.0]]), occ)[0]:
+                return float(gap)
+        return math.inf
+
+    # (the gaps are quantised by the 0.05 m cells: the short delay's is about 0)
+    short, long = swing(0.1), swing(0.5)
+    assert abs(short) < 0.05 and long > short + 0.08

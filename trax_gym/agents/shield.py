@@ -12,6 +12,9 @@ The prediction is the nominal profile's controller, made pessimistic where the r
 
 - steering: the commands sent within the last ``steering.delay`` are still in the pipeline (the
   shield remembers what it sent), then the angle moves towards φ(u2) from (4.6) at the slew rate;
+  with a delay and slew per side (``steering.sides``, as ``identify`` writes them) a movement on
+  the left waits the left delay and slews at the left rate, one on the right the right ones (the
+  controller model's rule, :mod:`trax_gym.models.controller`);
 - speed: towards the steady speed (4.2) times the largest drive-to-drive factor, with no slow-down
   in turns; accelerating with the shortest time constant (or the steepest ramp below
   ``linear_below_u1``), braking with the longest (the chair coasts longest);
@@ -89,8 +92,12 @@ class Shield(Agent):
         self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
         self._wheelbase = prof.geometry.wheelbase
         st, acc = prof.steering, prof.acceleration
-        self._delay_periods = max(0, round(st.delay / self._period))
-        self._slew = st.slew_rate
+        self._side_delays = np.array(
+            [max(0, round(st.side_delay(side) / self._period)) for side in ("left", "right")],
+            dtype=np.int64,
+        )
+        self._delay_periods = int(self._side_delays.max())
+        self._side_slews = np.array([st.side_slew("left"), st.side_slew("right")])
         self._factor_hi = prof.speed_spread.steady_speed_factor[1]
         self._tau_accel = acc.time_constant[0]
         self._tau_brake = acc.time_constant[1]
@@ -207,7 +214,8 @@ class Shield(Agent):
             self._dt,
             self._steps,
             self._wheelbase,
-            self._slew,
+            self._side_delays,
+            self._side_slews,
             self._tau_accel,
             self._tau_brake,
             self._ramp,
@@ -250,7 +258,8 @@ def stop_clear(
     dt,
     max_steps,
     wheelbase,
-    slew,
+    delays,
+    slews,
     tau_accel,
     tau_brake,
     ramp,
@@ -267,8 +276,12 @@ def stop_clear(
     """For each candidate c: hold (u1[c], φ(u2[c])) one control period, then neutral until the
     speed is below 5 mm/s or ``max_steps`` steps of ``dt`` [s] pass; ``ok[c]`` is whether no
     checked pose put a footprint point on ``occ``. See :class:`Shield` for the pessimistic model;
-    ``phi_pipe`` are the angles of the commands still in the steering delay, one per period."""
-    step_phi = slew * dt
+    ``phi_pipe`` are the angles of the commands sent over the last periods, one per period
+    (oldest first), ``delays`` [2] the steering delay of the left and right side [periods]
+    (neither longer than ``phi_pipe``), ``slews`` [2] their slew rates [rad/s]."""
+    step_l, step_r = slews[0] * dt, slews[1] * dt
+    n_pipe = phi_pipe.shape[0]
+    d_l, d_r = delays[0], delays[1]
     decay_accel = math.exp(-dt / tau_accel) if tau_accel > 0.0 else 0.0
     decay_brake = math.exp(-dt / tau_brake) if tau_brake > 0.0 else 0.0
     for c in range(u1.shape[0]):
@@ -286,8 +299,13 @@ def stop_clear(
                     v = v_target + (v - v_target) * decay_accel
             else:
                 v = v_target + (v - v_target) * decay_brake
-            target = phi_pipe[period] if period < phi_pipe.shape[0] else phi_hold[c]
-            ph += min(max(target - ph, -step_phi), step_phi)
+            # the command acting now on each side: still in the pipeline, or the candidate's
+            t_l = phi_pipe[n_pipe - d_l + period] if period < d_l else phi_hold[c]
+            t_r = phi_pipe[n_pipe - d_r + period] if period < d_r else phi_hold[c]
+            if t_l != ph and max(ph, t_l) > -min(ph, t_l):  # a movement on the left
+                ph += min(max(t_l - ph, -step_l), step_l)
+            elif t_r != ph and max(ph, t_r) <= -min(ph, t_r):  # on the right
+                ph += min(max(t_r - ph, -step_r), step_r)
             s = v * dt  # the exact arc (2.15)
             x, y, th = arc_core(x, y, th, s, s * math.tan(ph) / wheelbase)
             clear = not _footprint_hits(occ, res, ox, oy, cm, sm, body, x, y, th)

@@ -100,6 +100,13 @@ class PlannerParams:
     so that a few centimetres of odometry error do not leave it just outside."""
     min_measured_speed: float = 0.05
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
+    delay_aware: bool = False
+    """Predict with the controller's lags from the profile it is given (an identified profile
+    improves it): the wheels start from their measured angle, follow the commands still in the
+    steering delay first, then the candidate's, late by each side's delay and at each side's
+    slew rate; and the hard horizon is never shorter than the replanning interval plus a stop
+    with the slowest braking lag (3 τ_b, 95 % of the speed gone). Off: the thesis's rollout,
+    the wheels at the commanded angle at once (§5.3)."""
     extra: dict = field(default_factory=dict)
     """Free-form notes kept with the parameters (e.g. where they were tuned)."""
 
@@ -199,9 +206,11 @@ THESIS_SIZED = PlannerParams(
     predict_periods=1,
     replan_steps=5,
     hard_horizon=0,
+    delay_aware=False,
 )
 """The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
-trajectories) and the 7-point check against the plain map."""
+trajectories) and the 7-point check against the plain map, the wheels predicted at the commanded
+angle at once."""
 
 
 def field_reasons() -> dict[str, str]:

@@ -8,7 +8,10 @@ Each replanning cycle (every ``replan_steps`` control periods or ``replan_distan
    completed with its last control (§5.3);
 3. all candidates go through the model at once — the steering model (4.6) turns u2 into φ, the
    tricycle model (2.15) moves the chair — at the MEAN speed measured over the last stretch, or
-   the intended speed before the first replan (§4.2.2);
+   the intended speed before the first replan (§4.2.2); with ``delay_aware`` the wheels reach
+   each φ late and at a limited rate, as the profile's controller moves them (steering delay
+   and slew per side, from the planner's own model of the wheels' angle and the commands still
+   in the delay);
 4. the 7 footprint points (§5.5) are checked at every predicted pose against the map and a local
    obstacle layer built from the current laser scan (not kept: no SLAM);
 5. the criterion (5.7)–(5.11) scores them; the best is executed until the next replan; if none is
@@ -28,7 +31,12 @@ import numpy as np
 
 from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 from trax_gym.planner.params import PlannerParams
-from trax_gym.planner.rollout import evaluate_candidates, feedback_sequence, mark_obstacles
+from trax_gym.planner.rollout import (
+    evaluate_candidates,
+    feedback_sequence,
+    lagged_tangents,
+    mark_obstacles,
+)
 
 
 def footprint_checkpoints(profile, scale: float = 1.0, side_points: int = 1) -> np.ndarray:
@@ -102,7 +110,15 @@ class BaseTrajectoryPlanner(Agent):
         per_piece = p.horizon // p.pieces
         index = np.repeat(combos, per_piece, axis=1)
         self._tree_u2 = u2_levels[index]
-        self._tree_tan = np.ascontiguousarray(np.tan(phi_levels[index]))
+        self._tree_phi = np.ascontiguousarray(phi_levels[index])
+        self._tree_tan = np.ascontiguousarray(np.tan(self._tree_phi))
+        # The controller's lags (delay_aware): per side, in control periods.
+        hz = prof.rates.control_hz
+        st = self._steering
+        self._delays = (round(st.side_delay("left") * hz), round(st.side_delay("right") * hz))
+        self._slew_steps = (st.side_slew("left") / hz, st.side_slew("right") / hz)
+        stop = p.replan_steps / hz + 3.0 * prof.acceleration.time_constant[1]
+        self._stop_steps = min(p.horizon, math.ceil(stop / self._dt - 1e-9))
         # Map and laser geometry for the local obstacle layer.
         grid = prior.grid
         self._grid_args = grid.frame
@@ -128,6 +144,10 @@ class BaseTrajectoryPlanner(Agent):
         self._stretch: list[float] = []
         self._memory: list[np.ndarray] = []
         self.layer: np.ndarray | None = None
+        self._sent = np.zeros(max(self._delays))  # angles commanded, last control periods
+        self.wheels = 0.0
+        """The wheels' angle [rad] by the planner's own model of the steering (delay_aware):
+        its commands through the profile's delay and slew, from straight at the start."""
 
     def parameters(self) -> dict[str, Any]:
         return self.params.to_mapping()
@@ -154,7 +174,26 @@ class BaseTrajectoryPlanner(Agent):
                 return STOP.copy()
         index = min(self._step_in_plan // self.params.predict_periods, len(self.plan.u2) - 1)
         self._step_in_plan += 1
+        if self.params.delay_aware:
+            self._command(float(self.plan.phi[index]))
         return np.array([self.params.u1, float(self.plan.u2[index])], dtype=np.float32)
+
+    def _command(self, phi: float) -> None:
+        """Send φ [rad] this control period: the wheels' model moves one period (the rule of
+        :func:`~trax_gym.planner.rollout.lagged_tangents`), and φ joins the commands sent."""
+        m = len(self._sent)
+        (d_l, d_r), (s_l, s_r) = self._delays, self._slew_steps
+        now = self.wheels
+        t_l = float(self._sent[m - d_l]) if d_l else phi
+        t_r = float(self._sent[m - d_r]) if d_r else phi
+        if t_l != now and max(now, t_l) > -min(now, t_l):
+            now += min(max(t_l - now, -s_l), s_l)
+        elif t_r != now and max(now, t_r) <= -min(now, t_r):
+            now += min(max(t_r - now, -s_r), s_r)
+        self.wheels = now
+        if m:
+            self._sent[:-1] = self._sent[1:]
+            self._sent[-1] = phi
 
     def _time_to_replan(self, pose: np.ndarray) -> bool:
         """Replan after ``replan_steps`` control periods, or once the chair has driven
@@ -217,10 +256,39 @@ class BaseTrajectoryPlanner(Agent):
             p.alpha,
             p.beta,
             p.dl_floor,
-            p.hard_horizon or p.horizon,
+            self.hard_steps,
             p.tail_penalty,
             *out,
             self._no_poses if poses is None else poses,
+        )
+        return out
+
+    @property
+    def hard_steps(self) -> int:
+        """Prediction steps within which a predicted collision rules a candidate out: the hard
+        horizon (0: all), with ``delay_aware`` at least the replanning interval plus a stop
+        with the slowest braking lag."""
+        p = self.params
+        steps = p.hard_horizon or p.horizon
+        return max(steps, self._stop_steps) if p.delay_aware else steps
+
+    def predicted_tangents(self, phi_cmd: np.ndarray, phi_now: float) -> np.ndarray:
+        """tan φ [C, horizon] the rollout uses for commanded angles ``phi_cmd`` [C, horizon]:
+        the commanded angles themselves (the thesis), or with ``delay_aware`` the angles the
+        wheels reach from ``phi_now`` [rad] (at the start of this control period) behind the
+        commands sent, the steering delay and slew
+        (:func:`~trax_gym.planner.rollout.lagged_tangents`)."""
+        if not self.params.delay_aware:
+            return np.ascontiguousarray(np.tan(phi_cmd))
+        out = np.empty(phi_cmd.shape)
+        lagged_tangents(
+            np.ascontiguousarray(phi_cmd, dtype=float),
+            self._sent,
+            phi_now,
+            self.params.predict_periods,
+            *self._delays,
+            *self._slew_steps,
+            out,
         )
         return out
 
@@ -256,7 +324,13 @@ class BaseTrajectoryPlanner(Agent):
         speed = self.prediction_speed()
         occ = self.obstacle_layer(pose, ranges)
         self.layer = occ
-        score, collided, _, _ = self.evaluate(pose, speed, self._tree_tan, occ)
+        # The wheels' angle now, by the planner's own model of them: the measured curvature is
+        # the mean over the last period, behind the slewing wheels.
+        phi_now = self.wheels
+        tree_tan = (
+            self.predicted_tangents(self._tree_phi, phi_now) if p.delay_aware else self._tree_tan
+        )
+        score, collided, _, _ = self.evaluate(pose, speed, tree_tan, occ)
         best = int(np.argmax(score))
         best_score = float(score[best])
         clear = int((~collided).sum())
@@ -269,8 +343,8 @@ class BaseTrajectoryPlanner(Agent):
             rest = np.concatenate((self.plan.u2[done:], np.full(done, self.plan.u2[-1])))
             extras.append(("rest", rest))
         u2_extra = np.array([u2 for _, u2 in extras])
-        tan_extra = np.tan(self._steering.angle(u2_extra, p.u1))
-        s_extra, c_extra, _, _ = self.evaluate(pose, speed, np.ascontiguousarray(tan_extra), occ)
+        tan_extra = self.predicted_tangents(self._steering.angle(u2_extra, p.u1), phi_now)
+        s_extra, c_extra, _, _ = self.evaluate(pose, speed, tan_extra, occ)
         clear += int((~c_extra).sum())
         for (kind, u2), sc in zip(extras, s_extra):
             if sc > best_score:

@@ -214,3 +214,64 @@ def feedback_sequence(
             kappa = math.tan(phi) / wheelbase  # what the saturated wheels give
         phi_out[k] = phi
         x, y, th = arc_core(x, y, th, s, s * math.tan(phi) / wheelbase)
+
+
+@njit(cache=True)
+def _side_of(phi, target):
+    """+1 (left) or −1 (right): the side of a movement of the wheels from φ to ``target``, as
+    the controller model decides it (trax_gym.models.controller.side_of)."""
+    return 1 if max(phi, target) > -min(phi, target) else -1
+
+
+@njit(cache=True)
+def lagged_tangents(phi_cmd, sent, phi0, substeps, delay_l, delay_r, step_l, step_r, tan_out):
+    """tan φ per prediction step of every candidate, the wheels following the commands late and
+    at a limited rate, as the controller model moves them (trax_gym.models.controller).
+
+    phi_cmd [C, N] the commanded angle of each prediction step [rad], held over its
+    ``substeps`` control periods; ``sent`` [M] the angles commanded over the last M control
+    periods, oldest first (M ≥ both delays); φ0 the wheels' angle now [rad]; ``delay_l``,
+    ``delay_r`` the steering delay of each side [control periods]; ``step_l``, ``step_r`` the
+    largest change of φ in one control period per side [rad]. The command of period j acts in
+    period j + delay; a movement on the left (the larger of |φ|, |target| on the left) takes the
+    left delay and slew, one on the right the right ones; where neither moves them, the wheels
+    hold. tan_out [C, N] receives the mean over each step of the mean of tan φ at the start and
+    end of each control period (the heading change of the step's arc).
+
+    Candidates that begin with the same commands as the one before them (the tree, in its
+    lexicographic order) share those steps: they are copied, and only the rest is computed.
+    """
+    n_cand, horizon = phi_cmd.shape
+    m = sent.shape[0]
+    phi_at = np.empty(horizon + 1)  # φ at the start of each step, for the candidate before
+    for c in range(n_cand):
+        q = 0
+        if c > 0:
+            # the steps before the first that differs see the same active commands
+            while q < horizon and phi_cmd[c, q] == phi_cmd[c - 1, q]:
+                q += 1
+            for j in range(q):
+                tan_out[c, j] = tan_out[c - 1, j]
+        if q == 0:
+            phi_at[0] = phi0
+        if q == horizon:
+            continue
+        ph = phi_at[q]
+        t_now = math.tan(ph)
+        for k in range(q, horizon):
+            phi_at[k] = ph
+            acc = 0.0
+            for s in range(substeps):
+                j = k * substeps + s
+                i_l, i_r = j - delay_l, j - delay_r
+                target_l = sent[m + i_l] if i_l < 0 else phi_cmd[c, i_l // substeps]
+                target_r = sent[m + i_r] if i_r < 0 else phi_cmd[c, i_r // substeps]
+                if target_l != ph and _side_of(ph, target_l) > 0:
+                    ph += min(max(target_l - ph, -step_l), step_l)
+                elif target_r != ph and _side_of(ph, target_r) < 0:
+                    ph += min(max(target_r - ph, -step_r), step_r)
+                t_next = math.tan(ph)
+                acc += 0.5 * (t_now + t_next)
+                t_now = t_next
+            tan_out[c, k] = acc / substeps
+        phi_at[horizon] = ph
