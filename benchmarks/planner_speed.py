@@ -49,16 +49,20 @@ def truncated(planner: BaseTrajectoryPlanner, n: int) -> BaseTrajectoryPlanner:
     return planner
 
 
-def time_cycles(planner: BaseTrajectoryPlanner, obs, cycles: int) -> float:
+def time_cycles(planners: dict[str, BaseTrajectoryPlanner], obs, cycles: int) -> dict[str, float]:
+    """Median time [ms] of one replanning cycle of each planner, timed in turn, cycle by cycle
+    (interleaved, so that a busy machine slows every contender alike)."""
     pose = obs["pose"].astype(float)
     laser = obs["laser"].astype(float)
-    planner.replan(pose, laser, 0.0)  # compile / warm
-    times = []
+    for planner in planners.values():
+        planner.replan(pose, laser, 0.0)  # compile / warm
+    times: dict[str, list[float]] = {key: [] for key in planners}
     for _ in range(cycles):
-        start = time.perf_counter()
-        planner.replan(pose, laser, 0.0)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times) * 1e3
+        for key, planner in planners.items():
+            start = time.perf_counter()
+            planner.replan(pose, laser, 0.0)
+            times[key].append(time.perf_counter() - start)
+    return {key: statistics.median(t) * 1e3 for key, t in times.items()}
 
 
 def main() -> None:
@@ -67,35 +71,37 @@ def main() -> None:
     args = parser.parse_args()
     env, obs = scene()
     prior = Prior.from_scenario(env.scenario)
-    results = {}
     sized = PlannerParams(levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6), delay_aware=False)
-    for key, planner in (
-        ("replan_ms_2000x56", truncated(BaseTrajectoryPlanner(prior, sized), 2000)),
-        (
-            "replan_ms_2000x56_delay_aware",
-            truncated(BaseTrajectoryPlanner(prior, replace(sized, delay_aware=True)), 2000),
+    planners = {
+        "replan_ms_2000x56": truncated(BaseTrajectoryPlanner(prior, sized), 2000),
+        "replan_ms_2000x56_delay_aware": truncated(
+            BaseTrajectoryPlanner(prior, replace(sized, delay_aware=True)), 2000
         ),
-        (
-            "replan_ms_default",
-            BaseTrajectoryPlanner(prior, replace(PlannerParams(), delay_aware=False)),
+        "replan_ms_default": BaseTrajectoryPlanner(
+            prior, replace(PlannerParams(), delay_aware=False)
         ),
-        (
-            "replan_ms_default_delay_aware",
-            BaseTrajectoryPlanner(prior, replace(PlannerParams(), delay_aware=True)),
+        "replan_ms_default_delay_aware": BaseTrajectoryPlanner(
+            prior, replace(PlannerParams(), delay_aware=True)
         ),
-        ("replan_ms_thesis", BaseTrajectoryPlanner(prior, THESIS_SIZED)),
-    ):
-        ms = time_cycles(planner, obs, args.cycles)
+        "replan_ms_thesis": BaseTrajectoryPlanner(prior, THESIS_SIZED),
+    }
+    results = {}
+    for key, ms in time_cycles(planners, obs, args.cycles).items():
+        planner = planners[key]
         n = len(planner._tree_u2) + 2
         plan = planner.plan or planner.replan(
             obs["pose"].astype(float), obs["laser"].astype(float), 0.0
         )
         print(
-            f"{key:20s} {n:6d} candidates x {planner.params.horizon} steps: {ms:7.2f} ms "
+            f"{key:30s} {n:6d} candidates x {planner.params.horizon} steps: {ms:7.2f} ms "
             f"({planner.params.replan_steps * 0.1:.1f} s between replans); "
             f"{plan.clear if plan else 0} clear"
         )
         results[key] = round(ms, 3)
+    for size in ("2000x56", "default"):
+        ratio = results[f"replan_ms_{size}_delay_aware"] / results[f"replan_ms_{size}"]
+        print(f"delay-aware / thesis rollout, {size}: {ratio:.2f}")
+        results[f"delay_aware_ratio_{size}"] = round(ratio, 3)
     print(json.dumps(results))
 
 
