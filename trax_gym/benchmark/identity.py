@@ -5,7 +5,9 @@ its content — the map as loaded (cells, resolution, origin), the route (checkp
 radii), the start pose, the fixed unmapped obstacles and the rule that draws the others, the
 vehicle profile with every constant, and the time limit. The same file reached by an absolute
 path, a relative one or through ``..`` has one identity; so do a map saved as PGM and as PNG.
-Episode seeds, ``--resume`` and the summary key on it, never on a path.
+Episode seeds, ``--resume`` and the summary key on it, never on a path. A field added to the
+profile later and marked ``omit_when_default`` (e.g. ``steering.sides``) counts only when it is
+set, so the identities (and seeds) of the scenarios from before it stay as they were.
 """
 
 from __future__ import annotations
