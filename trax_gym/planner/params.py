@@ -102,11 +102,23 @@ class PlannerParams:
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
     delay_aware: bool = False
     """Predict with the controller's lags from the profile it is given (an identified profile
-    improves it): the wheels start from their measured angle, follow the commands still in the
-    steering delay first, then the candidate's, late by each side's delay and at each side's
-    slew rate; and the hard horizon is never shorter than the replanning interval plus a stop
-    with the slowest braking lag (3 τ_b, 95 % of the speed gone). Off: the thesis's rollout,
-    the wheels at the commanded angle at once (§5.3)."""
+    improves it): the wheels start from the planner's own model of their angle, follow the
+    commands still in the steering delay, then the candidate's, late by each side's delay and at
+    each side's slew rate; and the hard horizon is never shorter than the replanning interval
+    plus a stop with the slowest braking lag (3 τ_b). Off here (the thesis's rollout: the wheels
+    at the commanded angle at once, §5.3), because on it did worse. Measured on the thesis suite
+    and ladder levels 24, 30, 36, 42 (base-trajectory, trax profile, seeds 0–4). Off: every
+    thesis scenario 5/5 but OfficeLoop 0/5 (stops); Ladder24 5/5, Ladder30 1/5, Ladder36 and 42
+    0/5. On, the wheels' angle from the measured curvature (a first version): DoorToCorridor
+    1/5, 4 collisions; from the planner's own model of them (as here): 3 collisions in the 3
+    seeds run. The exact prediction takes the door's inner jamb at 3 cm, where the blind
+    prediction's late turns kept a margin. On with the footprint grown 3 %: DoorToCorridor 4/5
+    (a collision), Ladder24 4/5 (a stop), all else equal, times to goal up to 3 % shorter. On,
+    grown 5 %: ObstacleBeforeCheckpoint 4/5 and ChairsInCorridor 3/5 (stops). The footprint
+    grown 3 % alone: no change on the six thesis scenarios run (29 episodes). The prediction is
+    right to millimetres over a replanning interval; what is missing is a clearance term of the
+    criterion to use it with. Cost: a replanning of 2,000 × 56 takes 1.10 times the thesis
+    rollout's (benchmarks/planner_speed.py, timed in turn on a busy machine)."""
     extra: dict = field(default_factory=dict)
     """Free-form notes kept with the parameters (e.g. where they were tuned)."""
 
