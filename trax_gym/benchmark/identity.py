@@ -5,7 +5,9 @@ its content — the map as loaded (cells, resolution, origin), the route (checkp
 radii), the start pose, the fixed unmapped obstacles and the rule that draws the others, the
 vehicle profile with every constant, and the time limit. The same file reached by an absolute
 path, a relative one or through ``..`` has one identity; so do a map saved as PGM and as PNG.
-Episode seeds, ``--resume`` and the summary key on it, never on a path.
+Episode seeds, ``--resume`` and the summary key on it, never on a path. A field added to the
+profile later and marked ``omit_when_default`` (e.g. ``steering.sides``) counts only when it is
+set, so the identities (and seeds) of the scenarios from before it stay as they were.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from trax_gym.config import omitted
 from trax_gym.scenarios import Scenario
 
 DIGITS = 12
@@ -26,7 +29,11 @@ DIGITS = 12
 def _canonical(value: Any) -> Any:
     """JSON-able form with floats as ``repr`` (exact) and tuples as lists."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        return {
+            f.name: _canonical(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not omitted(f, value)
+        }
     if isinstance(value, dict):
         return {str(k): _canonical(v) for k, v in sorted(value.items())}
     if isinstance(value, (list, tuple)):
