@@ -18,6 +18,7 @@ replays a drive bit for bit.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ from trax_gym.models.controller import DriveDraw, PermobilController
 from trax_gym.models.kinematics import tricycle_step
 from trax_gym.sim.encoders import encoder_odometry_kernel, encoder_parameters
 from trax_gym.sim.laser import Laser
-from trax_gym.sim.world import Contact, Obstacle, World
+from trax_gym.sim.world import Contact, Obstacle, take_world
 from trax_gym.vehicle.profile import VehicleProfile
 
 
@@ -55,7 +56,9 @@ class SimChair(Chair):
 
     Arguments: ``grid`` the map; ``profile`` the vehicle; ``start_pose`` (x, y, θ) used by
     :meth:`reset` unless it is given one; ``obstacles`` placed at every reset unless
-    :meth:`reset` is given others. Construction builds the world but does not reset it.
+    :meth:`reset` is given others. Construction takes a world (an idle one of the same map
+    and footprint, else a new one: :func:`~trax_gym.sim.world.take_world`) but does not reset
+    it; :meth:`close`, or the chair's end, gives it back.
     """
 
     def __init__(
@@ -73,7 +76,9 @@ class SimChair(Chair):
         self._n_physics = rates.physics_substeps
         self._n_encoder = rates.encoder_substeps
         self._dt = 1.0 / rates.physics_hz
-        self.world = World(grid, profile.geometry.corners)
+        self.world = take_world(grid, profile.geometry.corners)
+        self._give_back = weakref.finalize(self, self.world.give_back)
+        self._give_back.atexit = False
         self.laser = Laser(grid, profile.laser)
         self.controller = PermobilController(
             profile.speed,
@@ -104,6 +109,8 @@ class SimChair(Chair):
 
         Raises ConfigError, changing nothing, if the footprint at the pose is in collision.
         """
+        if not self._give_back.alive:
+            raise RuntimeError("SimChair.reset() after close(): make a new chair")
         pose = self.start_pose if pose is None else _pose(pose, "pose")
         obstacles = self.default_obstacles if obstacles is None else tuple(obstacles)
         self.world.reset(pose, obstacles)
@@ -171,6 +178,11 @@ class SimChair(Chair):
         )
         period = n * dt
         return np.array([s_odo / period, dth_odo / period])
+
+    def close(self) -> None:
+        """Give the world back for the next chair of this map (no drive after this)."""
+        self._rng_drive = None
+        self._give_back()
 
     # -- sensors and truth -----------------------------------------------------------------------
 

@@ -30,6 +30,7 @@ from typing import Literal
 import numpy as np
 import pymunk
 from numba import njit
+from pymunk._chipmunk_cffi import lib
 
 from trax_gym.config import check, check_finite
 from trax_gym.maps.grid_map import GridMap
@@ -262,6 +263,86 @@ def merge_rectangles(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
     return done
 
 
+_GROWN_TABLE = 5
+"""Shapes at which a chipmunk hash set's table first grows (from 5 bins to 13)."""
+
+
+def hold_radius(footprint: np.ndarray) -> float:
+    """Radius [m] of a disc inside the footprint polygon [n, 2] (convex, counter-clockwise):
+    the least distance from its vertices' mean to its edges. Wherever the chair stands, the
+    disc's centre is at least this far from every wall."""
+    poly = np.asarray(footprint, dtype=float)
+    centre = poly.mean(axis=0)
+    edges = np.roll(poly, -1, axis=0) - poly
+    cross = edges[:, 0] * (centre[1] - poly[:, 1]) - edges[:, 1] * (centre[0] - poly[:, 0])
+    return float(max(0.0, np.min(cross / np.hypot(edges[:, 0], edges[:, 1]))))
+
+
+def wall_cells(grid: GridMap, radius: float) -> np.ndarray:
+    """The cells the walls are built from [rows, cols]: the occupied ones, and the free pockets
+    no chair with a disc of ``radius`` [m] inside its footprint fits in (:func:`hold_radius`).
+
+    A pocket is a 4-connected region of free cells (cells meeting at a corner only are not
+    connected: nothing with an area passes between them). Every point of a disc of that radius
+    has clearance ≥ radius, and the field at the cell of the disc's centre is at least that
+    minus √½ cell (a point is at most that far from its cell's centre; the field never
+    understates): a pocket whose greatest clearance is below is never driven in. A chair
+    outside it can overlap it only through an occupied cell, so filling it changes no drive;
+    it drops the walls of noise islands and sealed-off gaps of real maps.
+    """
+    occupied = grid.occupied
+    threshold = radius - math.sqrt(0.5) * grid.resolution
+    if threshold <= 0.5 * grid.resolution:  # every free cell has at least that
+        return occupied
+    from scipy import ndimage
+
+    labels, count = ndimage.label(~occupied)
+    if count <= 1:
+        return occupied
+    best = ndimage.maximum(grid.clearance_field, labels, np.arange(1, count + 1))
+    keep = np.concatenate(([False], np.asarray(best) >= threshold))
+    return occupied | ~keep[labels]
+
+
+def wall_quads(grid: GridMap, radius: float) -> np.ndarray:
+    """World corners [n, 4, 2] [m] of the walls' boxes: :func:`merge_rectangles` of
+    :func:`wall_cells`, then four thin boxes along the map's edge. Made once per map and
+    radius (:func:`trax_gym.sim.cache.per_grid`); read-only."""
+    from trax_gym.sim.cache import per_grid
+
+    return per_grid(grid, ("wall quads", radius), lambda: _wall_quads(grid, radius))
+
+
+def _wall_quads(grid: GridMap, radius: float) -> np.ndarray:
+    res = grid.resolution
+    w, h = grid.size
+    t = max(res, 0.05)
+    boxes = [
+        (r0 * res, r1 * res, c0 * res, c1 * res)
+        for r0, r1, c0, c1 in merge_rectangles(wall_cells(grid, radius))
+    ]
+    boxes += [(-t, 0, -t, w + t), (h, h + t, -t, w + t), (0, h, -t, 0), (0, h, w, w + t)]
+    # All corners into the world in one call (the same arithmetic per corner as one by one).
+    b = np.array(boxes, dtype=float).reshape(-1, 4)
+    y0, y1, x0, x1 = b.T
+    corners = grid.to_world(
+        np.stack((np.column_stack((x0, x1, x1, x0)), np.column_stack((y0, y0, y1, y1))), -1)
+    )
+    corners.setflags(write=False)
+    return corners
+
+
+def _wall_shapes(body: pymunk.Body, quads: np.ndarray) -> list[pymunk.Shape]:
+    """One static polygon on ``body`` per box of :func:`wall_quads`."""
+    shapes: list[pymunk.Shape] = []
+    for quad in quads.tolist():
+        shape = pymunk.Poly(body, [tuple(p) for p in quad])
+        shape.friction = 0.5
+        shape.collision_type = World.WALL
+        shapes.append(shape)
+    return shapes
+
+
 def _outline_samples(polygon: np.ndarray) -> tuple[np.ndarray, float]:
     """Points along a polygon's edges [k, 2], at most OUTLINE_SPACING apart, with half the
     largest gap between neighbours [m]."""
@@ -284,16 +365,61 @@ class World:
 
     def __init__(self, grid: GridMap, footprint: np.ndarray):
         self.grid = grid
+        self.footprint = np.array(footprint, dtype=float)
+        """The chair's polygon in its body frame [n, 2] [m]."""
+        self._outline, self._half_gap = _outline_samples(self.footprint)
+        self._r_max = float(np.max(np.hypot(*self.footprint.T)))
+        self.fast_path = True
+        """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
+        self._commands = np.empty((65, 3))
+        self.free_periods = 0
+        """Periods :meth:`advance` computed on the fast path since construction."""
+        self.obstacles: tuple[Obstacle, ...] = ()
+        self._any_movable = False
+        self._movable_bodies: list[pymunk.Body] = []
+        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
+        self._outlines_stale = True
+        """Whether movable obstacles may have moved since their outlines were written (only
+        pymunk's steps move them; the fast path runs only while they are at rest)."""
+        self._obstacle_bodies: list[pymunk.Body] = []
+        self._obstacle_shapes: list[pymunk.Shape] = []
+        self._shape_label: dict[pymunk.Shape, str] = {}
+        self._idle = False
+        self._build_space()
+        self._verts = np.array([tuple(v) for v in self.chair_shape.get_vertices()], dtype=float)
+        self._leaf = np.full(4, np.nan)  # the chassis's leaf box in pymunk's tree, mirrored
+        leaf_update_kernel(self._leaf, self._verts, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.time = 0.0
+        self.contacts: list[Contact] = []
+
+    def _build_space(self) -> None:
+        """A new pymunk space with the walls (their geometry made once per map and chair,
+        :func:`wall_quads`) and the chair at the origin."""
         self.space = pymunk.Space()
         self.space.collision_slop = 0.0005
         self.space.iterations = 15
-        self._walls = self._build_walls(grid)
+        self.space.damping = FLOOR_DAMPING
+        self._walls = _wall_shapes(
+            self.space.static_body, wall_quads(self.grid, hold_radius(self.footprint))
+        )
         self.space.add(*self._walls)
+        self._wall_ids = lib.cpSpaceGetShapeIDCounter(self.space._space)
+        """pymunk's shape counter after the walls: the number the chair's shape gets."""
+        self._dynamic_peak = 1
+        """Most shapes the space's tree of moving shapes has held at once (see _renew)."""
+        self._added: list[pymunk.Body | pymunk.Shape | pymunk.Constraint] = []
+        """What was added to the space after the walls, in order (removed in reverse)."""
+        self._add_chair()
+
+    def _add_chair(self) -> None:
+        """New chassis and drive bodies, shape and joints, at the origin at rest, added to the
+        space in the order of a new world (the walls are there already)."""
+        footprint = self.footprint
         # The body's origin and centre of gravity are the rear-axle middle, the point the
         # tricycle model moves; mass and moment are set on the body (a shape with mass would
         # move the centre of gravity to the footprint's centroid).
         pts = _points(footprint)
-        centroid = np.mean(np.asarray(footprint, dtype=float), axis=0)
+        centroid = np.mean(footprint, axis=0)
         moment = pymunk.moment_for_poly(CHAIR_MASS, pts) + CHAIR_MASS * float(centroid @ centroid)
         self.chair_body = pymunk.Body(mass=CHAIR_MASS, moment=moment)
         self.chair_body.center_of_gravity = (0.0, 0.0)
@@ -310,69 +436,58 @@ class World:
         for joint, limit in ((pivot, DRIVE_FORCE), (gear, DRIVE_TORQUE)):
             joint.max_bias = 0.0
             joint.max_force = limit
-        self.space.add(self.control_body, pivot, gear)
-        self.space.damping = FLOOR_DAMPING
-        self.space.add(self.chair_body, self.chair_shape)
-        self._outline, self._half_gap = _outline_samples(np.asarray(footprint, dtype=float))
-        self._r_max = float(np.max(np.hypot(*np.asarray(footprint, dtype=float).T)))
-        self.fast_path = True
-        self._commands = np.empty((65, 3))
-        self._verts = np.array([tuple(v) for v in self.chair_shape.get_vertices()], dtype=float)
-        self._leaf = np.full(4, np.nan)  # the chassis's leaf box in pymunk's tree, mirrored
+        self._added = [self.control_body, pivot, gear, self.chair_body, self.chair_shape]
+        for item in self._added:
+            self.space.add(item)
+
+    def _renew(self, moving: int) -> None:
+        """Bring the space back to the state of a new world (walls only) and add a new chair.
+
+        pymunk's space keeps state from one drive to the next: the number it gives the next
+        shape (shape numbers order its hash sets), the collision pairs cached in its bounding-
+        box trees, the contacts and impulses of recent steps, the joints' impulses and the last
+        step's length (which scales them). Everything added after the walls is removed in the
+        reverse order of its adding, which leaves the trees as they were with the walls alone;
+        the shape counter and the last step length are set back; the chair's bodies, shape and
+        joints are made anew. A drive on a renewed world is then the drive on a new one, bit
+        for bit (tests/test_world_reuse.py).
+
+        One thing cannot be set back: the table of the tree of moving shapes (the chair and the
+        ``moving`` obstacles) grows at five shapes and never shrinks, and the order of its
+        updates follows the table. A space whose table has grown is built anew.
+        """
+        self._obstacle_bodies, self._obstacle_shapes = [], []
+        if self._dynamic_peak >= _GROWN_TABLE:
+            self._build_space()
+        else:
+            space = self.space
+            for item in reversed(self._added):
+                space.remove(item)
+            lib.cpSpaceSetShapeIDCounter(space._space, self._wall_ids)
+            lib.cpSpaceSetCurrentTimeStep(space._space, 0.0)
+            self._add_chair()
+        self._dynamic_peak = max(self._dynamic_peak, 1 + moving)
+        self._leaf[:] = np.nan
         leaf_update_kernel(self._leaf, self._verts, 0.0, 0.0, 0.0, 0.0, 0.0)
-        """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
-        self.free_periods = 0
-        """Periods :meth:`advance` computed on the fast path since construction."""
-        self.obstacles: tuple[Obstacle, ...] = ()
-        self._any_movable = False
-        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
-        self._outlines_stale = True
-        """Whether movable obstacles may have moved since their outlines were written (only
-        pymunk's steps move them; the fast path runs only while they are at rest)."""
-        self._obstacle_bodies: list[pymunk.Body] = []
-        self._obstacle_shapes: list[pymunk.Shape] = []
-        self._shape_label: dict[pymunk.Shape, str] = {}
-        self.time = 0.0
-        self.contacts: list[Contact] = []
+
+    def give_back(self) -> None:
+        """Hand the world to the next chair of this map and footprint (:func:`take_world`);
+        the chair that gave it back must not use it again. Twice is once."""
+        if not self._idle:
+            self._idle = True
+            _idle_worlds(self.grid, self.footprint).append(self)
 
     @property
     def wall_count(self) -> int:
         """Number of static wall shapes (merged rectangles plus the four map edges)."""
         return len(self._walls)
 
-    def _build_walls(self, grid: GridMap) -> list[pymunk.Shape]:
-        res = grid.resolution
-        body = self.space.static_body
-        shapes: list[pymunk.Shape] = []
-        w, h = grid.size
-        t = max(res, 0.05)
-        boxes = [
-            (r0 * res, r1 * res, c0 * res, c1 * res)
-            for r0, r1, c0, c1 in merge_rectangles(grid.occupied)
-        ]
-        boxes += [(-t, 0, -t, w + t), (h, h + t, -t, w + t), (0, h, -t, 0), (0, h, w, w + t)]
-        # All corners into the world in one call (the same arithmetic per corner as one by one).
-        b = np.array(boxes, dtype=float).reshape(-1, 4)
-        y0, y1, x0, x1 = b.T
-        corners = grid.to_world(
-            np.stack((np.column_stack((x0, x1, x1, x0)), np.column_stack((y0, y0, y1, y1))), -1)
-        )
-        for quad in corners.tolist():
-            shape = pymunk.Poly(body, [tuple(p) for p in quad])
-            shape.friction = 0.5
-            shape.collision_type = self.WALL
-            shapes.append(shape)
-        return shapes
-
     def reset(self, pose, obstacles: tuple[Obstacle, ...] = ()) -> None:
-        """Place the chair at pose (x, y, θ) at rest and replace the obstacles."""
-        for b in self._obstacle_bodies:
-            if b is not self.space.static_body:
-                self.space.remove(b)
-        for s in self._obstacle_shapes:
-            self.space.remove(s)
-        self._obstacle_bodies, self._obstacle_shapes = [], []
-        self._shape_label = {s: "wall" for s in self._walls}
+        """Place the chair at pose (x, y, θ) at rest and replace the obstacles: the space as a
+        new world's (see :meth:`_renew`), so that a drive does not depend on the drives before
+        it on this world."""
+        self._renew(sum(ob.movable for ob in obstacles))
+        self._shape_label = {}
         for i, ob in enumerate(obstacles):
             body, shape = self._make_obstacle(ob)
             self._obstacle_bodies.append(body)
@@ -410,6 +525,7 @@ class World:
         if ob.movable:
             shape.mass = ob.mass
         self.space.add(body, shape)
+        self._added += (body, shape)
         return body, shape
 
     @property
@@ -511,7 +627,9 @@ class World:
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
         a, b = arbiter.shapes
         other = b if a is self.chair_shape else a
-        label = self._shape_label.get(other, "unknown")
+        label = self._shape_label.get(other) or (
+            "wall" if other.collision_type == self.WALL else "unknown"
+        )
         for point in arbiter.contact_point_set.points:
             p = point.point_a if a is self.chair_shape else point.point_b
             self.contacts.append(Contact(self.time, p.x, p.y, label))
@@ -574,3 +692,23 @@ class World:
         return np.array(
             [(b.position.x, b.position.y, b.angle) for b in self._obstacle_bodies], dtype=float
         ).reshape(-1, 3)
+
+
+def _idle_worlds(grid: GridMap, footprint: np.ndarray) -> list[World]:
+    from trax_gym.sim.cache import per_grid
+
+    key = ("idle worlds", np.asarray(footprint, dtype=float).tobytes())
+    return per_grid(grid, key, list)
+
+
+def take_world(grid: GridMap, footprint: np.ndarray) -> World:
+    """A world of ``grid`` for a chair of ``footprint``: one this process built before and
+    that its chair gave back (:meth:`World.give_back`), else a new one. Every drive on it is
+    the drive on a new world (:meth:`World.reset`), so a benchmark worker builds the walls of
+    a map once, and a training run once per env it steps at the same time."""
+    idle = _idle_worlds(grid, footprint)
+    if idle:
+        world = idle.pop()
+        world.fast_path, world.free_periods, world._idle = True, 0, False
+        return world
+    return World(grid, footprint)
