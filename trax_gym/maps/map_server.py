@@ -88,7 +88,11 @@ def load_map(path: str | Path) -> GridMap:
     except ConfigError as exc:
         raise exc.located(source=src) from None
 
-    cells = _classify(pixels, bool(negate), occ_t, free_t, mode)
+    if pixels.dtype == np.uint8:  # each of the 256 values classified once, then looked up
+        table = _classify(np.arange(256.0), bool(negate), occ_t, free_t, mode)
+        cells = _look_up(table, pixels)
+    else:
+        cells = _classify(pixels, bool(negate), occ_t, free_t, mode)
     x, y, yaw = (float(v) for v in origin)
     return GridMap(cells[::-1], resolution, (x, y, yaw), name=path.stem)
 
@@ -131,7 +135,8 @@ def _number(meta: dict, key: str) -> float:
 
 
 def _read_image(image_path: Path) -> np.ndarray:
-    """Pixel values [rows, cols] as float in 0..255 (mean of colour channels), top row first.
+    """Pixel values [rows, cols] as float in 0..255 (mean of colour channels), top row first;
+    a grey 8-bit image's as they are (uint8), which classify as the same floats would.
 
     The file size and the header's pixel count are checked against the limits before decoding.
     """
@@ -158,6 +163,8 @@ def _read_image(image_path: Path) -> np.ndarray:
             if img.mode in ("RGBA", "LA", "PA", "P"):  # a palette may carry transparency
                 with_alpha = img.convert("RGBA" if img.mode != "LA" else "LA")
                 arr = np.asarray(with_alpha, dtype=float)[..., :-1]
+            elif img.mode == "L":
+                arr = np.asarray(img, dtype=np.uint8)
             elif img.mode in ("1", "F", "CMYK", "YCbCr", "LAB", "HSV", "RGBX"):
                 # 1-bit (bools, else 0/1) to grey 0..255; the rest to RGB
                 arr = np.asarray(img.convert("L" if img.mode == "1" else "RGB"), dtype=float)
@@ -188,6 +195,26 @@ def _too_many_pixels(image_path: Path, pixels: int | None, size: str = "") -> Co
         field="image",
         value=str(image_path),
     )
+
+
+def _look_up(table: np.ndarray, pixels: np.ndarray) -> np.ndarray:
+    """``table[pixels]`` for uint8 pixels; by two range tests where the free and the occupied
+    values each form one range (any monotone classification), several times faster."""
+    cells = np.full(pixels.shape, UNKNOWN, dtype=np.int8)
+    for value in (FREE, OCCUPIED):
+        hits = np.flatnonzero(table == value)
+        if hits.size == 0:
+            continue
+        lo, hi = int(hits[0]), int(hits[-1])
+        if hi - lo + 1 != hits.size:
+            return table[pixels]
+        if lo == 0:
+            cells[pixels <= hi] = value
+        elif hi == 255:
+            cells[pixels >= lo] = value
+        else:
+            cells[(pixels >= lo) & (pixels <= hi)] = value
+    return cells
 
 
 def _classify(
