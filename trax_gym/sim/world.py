@@ -294,14 +294,46 @@ def wall_cells(grid: GridMap, radius: float) -> np.ndarray:
     threshold = radius - math.sqrt(0.5) * grid.resolution
     if threshold <= 0.5 * grid.resolution:  # every free cell has at least that
         return occupied
-    from scipy import ndimage
+    cells = np.array(occupied)
+    fill_pockets_kernel(cells, grid.clearance_field, threshold)
+    cells.setflags(write=False)
+    return cells
 
-    labels, count = ndimage.label(~occupied)
-    if count <= 1:
-        return occupied
-    best = ndimage.maximum(grid.clearance_field, labels, np.arange(1, count + 1))
-    keep = np.concatenate(([False], np.asarray(best) >= threshold))
-    return occupied | ~keep[labels]
+
+@njit(cache=True)
+def fill_pockets_kernel(cells, field, threshold):
+    """Mark occupied, in ``cells`` (bool [rows, cols], in place), each 4-connected region of free
+    cells whose greatest ``field`` value is below ``threshold``; returns how many regions."""
+    rows, cols = cells.shape
+    seen = np.zeros((rows, cols), np.bool_)
+    stack = np.empty(rows * cols, np.int64)
+    region = np.empty(rows * cols, np.int64)
+    filled = 0
+    for start in range(rows * cols):
+        r0, c0 = divmod(start, cols)
+        if cells[r0, c0] or seen[r0, c0]:
+            continue
+        seen[r0, c0] = True
+        top, size, best = 1, 0, -np.inf
+        stack[0] = start
+        while top > 0:
+            top -= 1
+            k = stack[top]
+            region[size] = k
+            size += 1
+            r, c = divmod(k, cols)
+            best = max(best, field[r, c])
+            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= rr < rows and 0 <= cc < cols and not cells[rr, cc] and not seen[rr, cc]:
+                    seen[rr, cc] = True
+                    stack[top] = rr * cols + cc
+                    top += 1
+        if best < threshold:
+            filled += 1
+            for i in range(size):
+                r, c = divmod(region[i], cols)
+                cells[r, c] = True
+    return filled
 
 
 def wall_quads(grid: GridMap, radius: float) -> np.ndarray:
