@@ -150,14 +150,18 @@ def register_envs() -> None:
 
 
 def make_scenario(path: str | Path, **kwargs) -> gym.Env:
-    """``gymnasium.make`` of any scenario file, truncated at the file's own time limit."""
-    path = Path(path)
-    from trax_gym.scenarios import load_scenario
+    """``gymnasium.make`` of any scenario file, truncated at the file's own time limit.
 
-    scenario = load_scenario(path)  # errors name the file, the field and the value
+    The file is loaded once per process (again when it changes: ``resolve_scenario``), so the
+    episodes of a benchmark worker share its map, clearance field and pymunk worlds; the env's
+    spec holds the file's path."""
+    path = Path(path)
+    from trax_gym.envs.trax_env import resolve_scenario
+
+    scenario = resolve_scenario(path)  # errors name the file, the field and the value
     return gym.make(
         f"{NAMESPACE}/Scenario-v0",
-        scenario=scenario,
+        scenario=str(path),  # the spec keeps (and its wrappers deep-copy) the name, not the map
         max_episode_steps=scenario.max_episode_steps,
         **kwargs,
     )
