@@ -242,25 +242,67 @@ def merge_rectangles(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
     """Cover the occupied cells with few rectangles (row0, row1, col0, col1), end-exclusive.
 
     Row by row, maximal runs of occupied cells are found; a run that matches an open rectangle
-    from the row below extends it, others start new ones.
+    from the row below extends it, others start new ones. In the order they end (by row, then
+    column); compiled (:func:`merge_rectangles_kernel`).
     """
-    occ = np.asarray(occupied, dtype=bool)
+    occ = np.ascontiguousarray(occupied, dtype=np.bool_)
+    if occ.ndim != 2 or occ.size == 0:
+        return []
+    return [tuple(r) for r in merge_rectangles_kernel(occ).tolist()]  # type: ignore[misc]
+
+
+@njit(cache=True)
+def merge_rectangles_kernel(occ):
+    """:func:`merge_rectangles` of a boolean [rows, cols] array, as an int64 array [n, 4]."""
     rows, cols = occ.shape
-    done: list[tuple[int, int, int, int]] = []
-    open_rects: dict[tuple[int, int], int] = {}  # (col0, col1) -> row0
-    padded = np.zeros(cols + 2, dtype=np.int8)
+    out = np.empty((rows * cols // 2 + cols + 1, 4), np.int64)
+    n = 0
+    # The open rectangles are the runs of the row before: (col0, col1, row0), by column.
+    open_c = np.empty((cols // 2 + 2, 3), np.int64)
+    n_open = 0
+    runs = np.empty((cols // 2 + 2, 2), np.int64)
+    new_open = np.empty_like(open_c)
     for r in range(rows + 1):
-        runs: set[tuple[int, int]] = set()
+        n_runs = 0
         if r < rows:
-            padded[1:-1] = occ[r]
-            edges = np.flatnonzero(np.diff(padded))
-            runs = {(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])}
-        for key in list(open_rects):
-            if key not in runs:
-                done.append((open_rects.pop(key), r, key[0], key[1]))
-        for key in runs:
-            open_rects.setdefault(key, r)
-    return done
+            c = 0
+            while c < cols:
+                if occ[r, c]:
+                    start = c
+                    while c < cols and occ[r, c]:
+                        c += 1
+                    runs[n_runs, 0], runs[n_runs, 1] = start, c
+                    n_runs += 1
+                else:
+                    c += 1
+        i = j = n_new = 0
+        while i < n_open or j < n_runs:
+            if (
+                j < n_runs
+                and i < n_open
+                and open_c[i, 0] == runs[j, 0]
+                and open_c[i, 1] == runs[j, 1]
+            ):
+                new_open[n_new] = open_c[i]  # continues
+                n_new += 1
+                i += 1
+                j += 1
+            elif j >= n_runs or (i < n_open and open_c[i, 0] <= runs[j, 0]):
+                out[n, 0], out[n, 1] = open_c[i, 2], r  # ends below this row
+                out[n, 2], out[n, 3] = open_c[i, 0], open_c[i, 1]
+                n += 1
+                i += 1
+            else:
+                new_open[n_new, 0], new_open[n_new, 1], new_open[n_new, 2] = (
+                    runs[j, 0],
+                    runs[j, 1],
+                    r,
+                )
+                n_new += 1
+                j += 1
+        open_c, new_open = new_open, open_c
+        n_open = n_new
+    return out[:n]
 
 
 _GROWN_TABLE = 5
