@@ -94,3 +94,22 @@ def test_many_movable_obstacles_before_do_not_change_a_drive(ideal):
     poses, contacts = _drive(used, 3, pose, OBSTACLES)
     np.testing.assert_array_equal(poses, new_poses)
     assert contacts == new_contacts
+
+
+def test_the_benchmark_loop_builds_a_scenario_files_world_once(tmp_path):
+    """run_episode makes an env of the file per episode (make_scenario) and closes it."""
+    from trax_gym.envs import make_scenario
+    from trax_gym.envs.registry import shipped_scenarios
+
+    src = shipped_scenarios()["StraightCorridor"]
+    path = tmp_path / "s.yaml"
+    path.write_text(src.read_text().replace("map: ", f"map: {src.parent.as_posix()}/", 1))
+    first = make_scenario(path)
+    first.reset(seed=0)
+    world = first.unwrapped.chair.world  # type: ignore[attr-defined]
+    assert first.spec is not None and first.spec.kwargs["scenario"] == str(path)
+    first.close()
+    again = make_scenario(path)
+    again.reset(seed=1)
+    assert again.unwrapped.chair.world is world  # type: ignore[attr-defined]
+    again.close()

@@ -2,9 +2,14 @@
 
 Metres, kilograms and seconds throughout; pixels exist only in the renderer.
 
-- Walls: the occupied cells are merged into a small number of axis-aligned rectangles (runs of
-  cells per row, stacked while the runs match), each one static polygon — not one per cell.
-  The map's edge is a wall too (four thin boxes around it).
+- Walls: the occupied cells, and the free pockets no chair fits in (:func:`wall_cells`), are
+  merged into a small number of axis-aligned rectangles (runs of cells per row, stacked while
+  the runs match), each one static polygon — not one per cell. The map's edge is a wall too
+  (four thin boxes around it). Their geometry is made once per map (:func:`wall_quads`).
+- One world per map and chair per process, reset for every drive: :func:`take_world` gives a
+  chair an idle world (one a closed chair gave back) or a new one, and :meth:`World.reset`
+  brings pymunk's space back to a new world's state, so a drive is the same bit for bit on a
+  reused world as on a new one.
 - The chair: one dynamic body whose origin is the middle of the rear axle (the point the tricycle
   model describes), with the footprint as its shape. Each physics step the simulator sets its
   velocity so that, unobstructed, it lands exactly where the tricycle arc (2.15) ends; contacts
