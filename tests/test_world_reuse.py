@@ -9,6 +9,7 @@ obstacles on a world that drove before and on a new one, and compare every pose 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import room
 
 from trax_gym.chair import SimChair
@@ -113,3 +114,19 @@ def test_the_benchmark_loop_builds_a_scenario_files_world_once(tmp_path):
     again.reset(seed=1)
     assert again.unwrapped.chair.world is world  # type: ignore[attr-defined]
     again.close()
+
+
+def test_a_chair_dropped_without_close_gives_its_world_back(ideal):
+    import gc
+
+    grid = _hall()
+    chair = SimChair(grid, ideal)
+    world = chair.world
+    del chair
+    gc.collect()
+    assert SimChair(grid, ideal).world is world
+    closed = SimChair(grid, ideal)
+    closed.close()
+    closed.close()  # twice is once
+    with pytest.raises(RuntimeError, match="after close"):
+        closed.reset(seed=0)
