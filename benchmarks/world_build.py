@@ -100,10 +100,10 @@ def plain_clearance(grid) -> np.ndarray:
 
 def build_walls(grid, cells: np.ndarray) -> int:
     """Merged rectangles of ``cells`` and the map's edge built into a pymunk space, as World
-    does; returns the number of shapes."""
+    did before issue 14 (the cycle collector running); returns the number of shapes."""
     import pymunk
 
-    from trax_gym.sim.world import _wall_shapes, merge_rectangles
+    from trax_gym.sim.world import World, merge_rectangles
 
     res = grid.resolution
     w, h = grid.size
@@ -115,7 +115,12 @@ def build_walls(grid, cells: np.ndarray) -> int:
         np.stack((np.column_stack((x0, x1, x1, x0)), np.column_stack((y0, y0, y1, y1))), -1)
     )
     space = pymunk.Space()
-    shapes = _wall_shapes(space.static_body, quads)
+    shapes = []
+    for quad in quads.tolist():
+        shape = pymunk.Poly(space.static_body, [tuple(p) for p in quad])
+        shape.friction = 0.5
+        shape.collision_type = World.WALL
+        shapes.append(shape)
     space.add(*shapes)
     return len(shapes)
 
@@ -141,7 +146,7 @@ def main() -> None:
         from trax_gym.maps import GridMap, load_map
         from trax_gym.maps.grid_map import clearance_kernel
         from trax_gym.sim.laser import Laser
-        from trax_gym.sim.world import _idle_worlds, _wall_shapes, hold_radius, wall_quads
+        from trax_gym.sim.world import _add_walls, _idle_worlds, hold_radius, wall_quads
         from trax_gym.vehicle import load_profile
 
         profile = load_profile("trax")
@@ -182,10 +187,7 @@ def main() -> None:
             note("walls_plain_s", s)
 
             def walls_now(g=grid) -> int:
-                space = pymunk.Space()
-                shapes = _wall_shapes(space.static_body, wall_quads(g, radius))
-                space.add(*shapes)
-                return len(shapes)
+                return len(_add_walls(pymunk.Space(), wall_quads(g, radius)))
 
             s, counts["wall_shapes"] = _timed(walls_now)
             note("walls_s", s)

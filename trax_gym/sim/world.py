@@ -28,6 +28,7 @@ Metres, kilograms and seconds throughout; pixels exist only in the renderer.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -411,14 +412,27 @@ def _wall_quads(grid: GridMap, radius: float) -> np.ndarray:
     return corners
 
 
-def _wall_shapes(body: pymunk.Body, quads: np.ndarray) -> list[pymunk.Shape]:
-    """One static polygon on ``body`` per box of :func:`wall_quads`."""
+def _add_walls(space: pymunk.Space, quads: np.ndarray) -> list[pymunk.Shape]:
+    """One static polygon per box of :func:`wall_quads`, added to ``space``.
+
+    Python's cycle collector is paused meanwhile: thousands of pymunk objects made in a row
+    would set it off again and again, and each pass walks every live object (the other
+    worlds' shapes too): up to three times the build's time, for no garbage.
+    """
     shapes: list[pymunk.Shape] = []
-    for quad in quads.tolist():
-        shape = pymunk.Poly(body, [tuple(p) for p in quad])
-        shape.friction = 0.5
-        shape.collision_type = World.WALL
-        shapes.append(shape)
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        body = space.static_body
+        for quad in quads.tolist():
+            shape = pymunk.Poly(body, [tuple(p) for p in quad])
+            shape.friction = 0.5
+            shape.collision_type = World.WALL
+            shapes.append(shape)
+        space.add(*shapes)
+    finally:
+        if paused:
+            gc.enable()
     return shapes
 
 
@@ -478,10 +492,7 @@ class World:
         self.space.collision_slop = 0.0005
         self.space.iterations = 15
         self.space.damping = FLOOR_DAMPING
-        self._walls = _wall_shapes(
-            self.space.static_body, wall_quads(self.grid, hold_radius(self.footprint))
-        )
-        self.space.add(*self._walls)
+        self._walls = _add_walls(self.space, wall_quads(self.grid, hold_radius(self.footprint)))
         self._wall_ids = lib.cpSpaceGetShapeIDCounter(self.space._space)
         """pymunk's shape counter after the walls: the number the chair's shape gets."""
         self._dynamic_peak = 1
