@@ -19,7 +19,9 @@ least 5 m apart (shipping real maps is not this script's business). Measures, in
   plain way) against the world of the episode before, reset;
 - the number of wall shapes, plain and now.
 
-Medians over ``--repeats``; the last line is one JSON object.
+Medians over ``--repeats``; the last line is one JSON object. The first build and the set-up
+are given in wall-clock time and in this process's CPU time (``time.process_time``), which a
+machine shared with other work inflates far less.
 """
 
 from __future__ import annotations
@@ -156,10 +158,10 @@ def main() -> None:
         # First build: a copy of the scenario file this process has not loaded.
         first_file = scenario_file.with_name("RealMapFirst.yaml")
         first_file.write_text(scenario_file.read_text().replace("RealMap", "RealMapFirst", 1))
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         env = make_scenario(first_file)
         env.reset(seed=0)
-        first = time.perf_counter() - start
+        first, first_cpu = time.perf_counter() - start, time.process_time() - cpu
         env.close()
 
         # Parts, interleaved: plain, now; each on a grid object of its own (nothing cached).
@@ -194,16 +196,17 @@ def main() -> None:
             s, _ = _timed(lambda g=grid: Laser(g, profile.laser))
             note("laser_fields_s", s)
 
-            def episode_setup(seed: int) -> float:
-                start = time.perf_counter()
+            def episode_setup(seed: int, name: str) -> None:
+                start, cpu = time.perf_counter(), time.process_time()
                 env = make_scenario(scenario_file)
                 env.reset(seed=seed)
                 env.close()
-                return time.perf_counter() - start
+                note(name, time.perf_counter() - start)
+                note(name.removesuffix("_s") + "_cpu_s", time.process_time() - cpu)
 
             _idle_worlds(scenario_grid, corners).clear()  # a new world, the plain way
-            note("episode_setup_plain_s", episode_setup(2 * k + 1))
-            note("episode_setup_s", episode_setup(2 * k + 2))  # the world given back before
+            episode_setup(2 * k + 1, "episode_setup_plain_s")
+            episode_setup(2 * k + 2, "episode_setup_s")  # the world given back before
             del grid
         assert isinstance(scenario_grid, GridMap)
 
@@ -213,7 +216,10 @@ def main() -> None:
             f"map {src.name}: {cols} x {rows} cells; wall shapes {counts['wall_shapes_plain']} "
             f"plain, {counts['wall_shapes']} now"
         )
-        print(f"first build (env of a new scenario file + reset): {first:.3f} s")
+        print(
+            f"first build (env of a new scenario file + reset): {first:.3f} s "
+            f"({first_cpu:.3f} s CPU)"
+        )
         print(f"parts, median of {args.repeats}, plain -> now:")
         for name in ("map_load", "clearance_field", "walls"):
             print(f"  {name:16s} {med[name + '_plain_s']:.3f} s -> {med[name + '_s']:.3f} s")
@@ -222,7 +228,9 @@ def main() -> None:
         print(
             f"later episode set-up (env + reset + close, scenario cached): "
             f"{plain_ms:.1f} ms with a new world -> {now_ms:.1f} ms reusing the world "
-            f"(runs {', '.join(f'{t * 1e3:.1f}' for t in parts['episode_setup_s'])})"
+            f"({med['episode_setup_plain_cpu_s'] * 1e3:.1f} -> "
+            f"{med['episode_setup_cpu_s'] * 1e3:.1f} ms CPU; runs "
+            f"{', '.join(f'{t * 1e3:.1f}' for t in parts['episode_setup_s'])} ms)"
         )
         print(
             json.dumps(
@@ -231,8 +239,11 @@ def main() -> None:
                     "cells": rows * cols,
                     **counts,
                     "first_build_s": round(first, 3),
+                    "first_build_cpu_s": round(first_cpu, 3),
                     "episode_setup_ms": round(now_ms, 1),
                     "episode_setup_plain_ms": round(plain_ms, 1),
+                    "episode_setup_cpu_ms": round(med["episode_setup_cpu_s"] * 1e3, 1),
+                    "episode_setup_plain_cpu_ms": round(med["episode_setup_plain_cpu_s"] * 1e3, 1),
                     **{k: round(v, 3) for k, v in med.items() if not k.startswith("episode")},
                 }
             )
