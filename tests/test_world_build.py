@@ -119,6 +119,11 @@ def test_wall_boxes_cover_exactly_the_wall_cells(trax):
     assert n > 0
     best = ndimage.maximum(g.clearance_field, labels, np.arange(1, n + 1))
     assert np.max(best) < radius - math.sqrt(0.5) * g.resolution
+    # ... and all of them: the regions scipy labels (4-connected) with too little clearance.
+    labels, n = ndimage.label(~g.occupied)
+    best = ndimage.maximum(g.clearance_field, labels, np.arange(1, n + 1))
+    low = np.concatenate(([False], np.asarray(best) < radius - math.sqrt(0.5) * g.resolution))
+    np.testing.assert_array_equal(cells, g.occupied | low[labels])
 
 
 def _drive_until_contact(chair: SimChair, u2: float = 0.0, periods: int = 200):

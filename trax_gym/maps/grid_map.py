@@ -59,7 +59,7 @@ def clearance_kernel(occupied, resolution):
     squared integers), in a tenth of the time.
     """
     rows, cols = occupied.shape
-    g = np.empty((rows, cols), np.int64)
+    g = np.empty((rows, cols), np.int32)  # MAX_MAP_CELLS: at most 4096
     for c in range(cols):  # row by row, in memory order: the edge below row 0 is occupied
         g[0, c] = 0 if occupied[0, c] else 1
     for r in range(1, rows):
@@ -80,7 +80,7 @@ def clearance_kernel(occupied, resolution):
     for r in range(rows):
         f[0] = f[n - 1] = 0
         for q in range(cols):
-            f[q + 1] = g[r, q] * g[r, q]
+            f[q + 1] = np.int64(g[r, q]) * g[r, q]
         k = 0
         v[0] = 0
         z[0] = -np.inf

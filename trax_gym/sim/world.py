@@ -354,33 +354,38 @@ def fill_pockets_kernel(cells, field, threshold):
     cells whose greatest ``field`` value is below ``threshold``; returns how many regions."""
     rows, cols = cells.shape
     seen = np.zeros((rows, cols), np.bool_)
-    stack = np.empty(rows * cols, np.int64)
-    region = np.empty(rows * cols, np.int64)
+    stack = np.empty(rows * cols, np.int32)  # MAX_MAP_CELLS < 2**31
     filled = 0
     for start in range(rows * cols):
         r0, c0 = divmod(start, cols)
         if cells[r0, c0] or seen[r0, c0]:
             continue
         seen[r0, c0] = True
-        top, size, best = 1, 0, -np.inf
+        top, best = 1, -np.inf
         stack[0] = start
-        while top > 0:
+        while top > 0:  # the region: its greatest field value
             top -= 1
-            k = stack[top]
-            region[size] = k
-            size += 1
-            r, c = divmod(k, cols)
+            r, c = divmod(stack[top], cols)
             best = max(best, field[r, c])
             for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
                 if 0 <= rr < rows and 0 <= cc < cols and not cells[rr, cc] and not seen[rr, cc]:
                     seen[rr, cc] = True
                     stack[top] = rr * cols + cc
                     top += 1
-        if best < threshold:
-            filled += 1
-            for i in range(size):
-                r, c = divmod(region[i], cols)
-                cells[r, c] = True
+        if best >= threshold:
+            continue
+        filled += 1
+        cells[r0, c0] = True
+        top = 1
+        stack[0] = start
+        while top > 0:  # the same region again, filled as it is walked
+            top -= 1
+            r, c = divmod(stack[top], cols)
+            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= rr < rows and 0 <= cc < cols and not cells[rr, cc]:
+                    cells[rr, cc] = True
+                    stack[top] = rr * cols + cc
+                    top += 1
     return filled
 
 
