@@ -8,7 +8,9 @@ least 5 m apart (shipping real maps is not this script's business). Measures, in
 
 - first build: the benchmark episode loop's env of the scenario file
   (``trax_gym.envs.make_scenario``) and its first reset, in a process that has not seen the
-  file (map load, clearance field, walls, laser fields, the first drive's draw);
+  file (map load, clearance field, walls, laser fields, the first drive's draw): the first in
+  the process (which also loads the compiled kernels) and the median of ``--repeats`` − 1 more,
+  each of a new copy of the file;
 - later episode set-up: what the episode loop (``trax_gym.benchmark.episodes.run_episode``)
   does per episode: the env of the same file, its reset, and ``close``;
 - the parts of a build, each now and as it was before issue 14 (plain), interleaved in the same
@@ -155,14 +157,25 @@ def main() -> None:
         corners = profile.geometry.corners
         radius = hold_radius(corners)
 
-        # First build: a copy of the scenario file this process has not loaded.
-        first_file = scenario_file.with_name("RealMapFirst.yaml")
-        first_file.write_text(scenario_file.read_text().replace("RealMap", "RealMapFirst", 1))
-        start, cpu = time.perf_counter(), time.process_time()
-        env = make_scenario(first_file)
-        env.reset(seed=0)
-        first, first_cpu = time.perf_counter() - start, time.process_time() - cpu
-        env.close()
+        # First build: copies of the scenario file this process has not loaded; the first of
+        # them also loads the compiled kernels (numba's cache) into the process.
+        firsts: list[tuple[float, float]] = []
+        for k in range(args.repeats):
+            first_file = scenario_file.with_name(f"RealMapFirst{k}.yaml")
+            first_file.write_text(
+                scenario_file.read_text().replace("RealMap", f"RealMapFirst{k}", 1)
+            )
+            start, cpu = time.perf_counter(), time.process_time()
+            env = make_scenario(first_file)
+            env.reset(seed=0)
+            firsts.append((time.perf_counter() - start, time.process_time() - cpu))
+            env.close()
+            del env
+        first, first_cpu = firsts[0]
+        later_first = statistics.median(t for t, _ in firsts[1:]) if len(firsts) > 1 else first
+        later_first_cpu = (
+            statistics.median(c for _, c in firsts[1:]) if len(firsts) > 1 else first_cpu
+        )
 
         # Parts, interleaved: plain, now; each on a grid object of its own (nothing cached).
         parts: dict[str, list[float]] = {}
@@ -218,7 +231,8 @@ def main() -> None:
         )
         print(
             f"first build (env of a new scenario file + reset): {first:.3f} s "
-            f"({first_cpu:.3f} s CPU)"
+            f"({first_cpu:.3f} s CPU) the first in the process, {later_first:.3f} s "
+            f"({later_first_cpu:.3f} s CPU) median of the {args.repeats - 1} after it"
         )
         print(f"parts, median of {args.repeats}, plain -> now:")
         for name in ("map_load", "clearance_field", "walls"):
@@ -240,6 +254,8 @@ def main() -> None:
                     **counts,
                     "first_build_s": round(first, 3),
                     "first_build_cpu_s": round(first_cpu, 3),
+                    "first_build_later_s": round(later_first, 3),
+                    "first_build_later_cpu_s": round(later_first_cpu, 3),
                     "episode_setup_ms": round(now_ms, 1),
                     "episode_setup_plain_ms": round(plain_ms, 1),
                     "episode_setup_cpu_ms": round(med["episode_setup_cpu_s"] * 1e3, 1),
