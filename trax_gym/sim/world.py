@@ -2,9 +2,14 @@
 
 Metres, kilograms and seconds throughout; pixels exist only in the renderer.
 
-- Walls: the occupied cells are merged into a small number of axis-aligned rectangles (runs of
-  cells per row, stacked while the runs match), each one static polygon — not one per cell.
-  The map's edge is a wall too (four thin boxes around it).
+- Walls: the occupied cells, and the free pockets no chair fits in (:func:`wall_cells`), are
+  merged into a small number of axis-aligned rectangles (runs of cells per row, stacked while
+  the runs match), each one static polygon — not one per cell. The map's edge is a wall too
+  (four thin boxes around it). Their geometry is made once per map (:func:`wall_quads`).
+- One world per map and chair per process, reset for every drive: :func:`take_world` gives a
+  chair an idle world (one a closed chair gave back) or a new one, and :meth:`World.reset`
+  brings pymunk's space back to a new world's state, so a drive is the same bit for bit on a
+  reused world as on a new one.
 - The chair: one dynamic body whose origin is the middle of the rear axle (the point the tricycle
   model describes), with the footprint as its shape. Each physics step the simulator sets its
   velocity so that, unobstructed, it lands exactly where the tricycle arc (2.15) ends; contacts
@@ -23,6 +28,7 @@ Metres, kilograms and seconds throughout; pixels exist only in the renderer.
 
 from __future__ import annotations
 
+import gc
 import math
 from dataclasses import dataclass
 from typing import Literal
@@ -30,6 +36,7 @@ from typing import Literal
 import numpy as np
 import pymunk
 from numba import njit
+from pymunk._chipmunk_cffi import lib
 
 from trax_gym.config import check, check_finite
 from trax_gym.maps.grid_map import GridMap
@@ -241,25 +248,197 @@ def merge_rectangles(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
     """Cover the occupied cells with few rectangles (row0, row1, col0, col1), end-exclusive.
 
     Row by row, maximal runs of occupied cells are found; a run that matches an open rectangle
-    from the row below extends it, others start new ones.
+    from the row below extends it, others start new ones. In the order they end (by row, then
+    column); compiled (:func:`merge_rectangles_kernel`).
     """
-    occ = np.asarray(occupied, dtype=bool)
+    occ = np.ascontiguousarray(occupied, dtype=np.bool_)
+    if occ.ndim != 2 or occ.size == 0:
+        return []
+    return [tuple(r) for r in merge_rectangles_kernel(occ).tolist()]  # type: ignore[misc]
+
+
+@njit(cache=True)
+def merge_rectangles_kernel(occ):
+    """:func:`merge_rectangles` of a boolean [rows, cols] array, as an int64 array [n, 4]."""
     rows, cols = occ.shape
-    done: list[tuple[int, int, int, int]] = []
-    open_rects: dict[tuple[int, int], int] = {}  # (col0, col1) -> row0
-    padded = np.zeros(cols + 2, dtype=np.int8)
+    out = np.empty((rows * cols // 2 + cols + 1, 4), np.int64)
+    n = 0
+    # The open rectangles are the runs of the row before: (col0, col1, row0), by column.
+    open_c = np.empty((cols // 2 + 2, 3), np.int64)
+    n_open = 0
+    runs = np.empty((cols // 2 + 2, 2), np.int64)
+    new_open = np.empty_like(open_c)
     for r in range(rows + 1):
-        runs: set[tuple[int, int]] = set()
+        n_runs = 0
         if r < rows:
-            padded[1:-1] = occ[r]
-            edges = np.flatnonzero(np.diff(padded))
-            runs = {(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])}
-        for key in list(open_rects):
-            if key not in runs:
-                done.append((open_rects.pop(key), r, key[0], key[1]))
-        for key in runs:
-            open_rects.setdefault(key, r)
-    return done
+            c = 0
+            while c < cols:
+                if occ[r, c]:
+                    start = c
+                    while c < cols and occ[r, c]:
+                        c += 1
+                    runs[n_runs, 0], runs[n_runs, 1] = start, c
+                    n_runs += 1
+                else:
+                    c += 1
+        i = j = n_new = 0
+        while i < n_open or j < n_runs:
+            if (
+                j < n_runs
+                and i < n_open
+                and open_c[i, 0] == runs[j, 0]
+                and open_c[i, 1] == runs[j, 1]
+            ):
+                new_open[n_new] = open_c[i]  # continues
+                n_new += 1
+                i += 1
+                j += 1
+            elif j >= n_runs or (i < n_open and open_c[i, 0] <= runs[j, 0]):
+                out[n, 0], out[n, 1] = open_c[i, 2], r  # ends below this row
+                out[n, 2], out[n, 3] = open_c[i, 0], open_c[i, 1]
+                n += 1
+                i += 1
+            else:
+                new_open[n_new, 0], new_open[n_new, 1], new_open[n_new, 2] = (
+                    runs[j, 0],
+                    runs[j, 1],
+                    r,
+                )
+                n_new += 1
+                j += 1
+        open_c, new_open = new_open, open_c
+        n_open = n_new
+    return out[:n]
+
+
+_GROWN_TABLE = 5
+"""Shapes at which a chipmunk hash set's table first grows (from 5 bins to 13)."""
+
+
+def hold_radius(footprint: np.ndarray) -> float:
+    """Radius [m] of a disc inside the footprint polygon [n, 2] (convex, counter-clockwise):
+    the least distance from its vertices' mean to its edges. Wherever the chair stands, the
+    disc's centre is at least this far from every wall."""
+    poly = np.asarray(footprint, dtype=float)
+    centre = poly.mean(axis=0)
+    edges = np.roll(poly, -1, axis=0) - poly
+    cross = edges[:, 0] * (centre[1] - poly[:, 1]) - edges[:, 1] * (centre[0] - poly[:, 0])
+    return float(max(0.0, np.min(cross / np.hypot(edges[:, 0], edges[:, 1]))))
+
+
+def wall_cells(grid: GridMap, radius: float) -> np.ndarray:
+    """The cells the walls are built from [rows, cols]: the occupied ones, and the free pockets
+    no chair with a disc of ``radius`` [m] inside its footprint fits in (:func:`hold_radius`).
+
+    A pocket is a 4-connected region of free cells (cells meeting at a corner only are not
+    connected: nothing with an area passes between them). Every point of a disc of that radius
+    has clearance ≥ radius, and the field at the cell of the disc's centre is at least that
+    minus √½ cell (a point is at most that far from its cell's centre; the field never
+    understates): a pocket whose greatest clearance is below is never driven in. A chair
+    outside it can overlap it only through an occupied cell, so filling it changes no drive;
+    it drops the walls of noise islands and sealed-off gaps of real maps.
+    """
+    occupied = grid.occupied
+    threshold = radius - math.sqrt(0.5) * grid.resolution
+    if threshold <= 0.5 * grid.resolution:  # every free cell has at least that
+        return occupied
+    cells = np.array(occupied)
+    fill_pockets_kernel(cells, grid.clearance_field, threshold)
+    cells.setflags(write=False)
+    return cells
+
+
+@njit(cache=True)
+def fill_pockets_kernel(cells, field, threshold):
+    """Mark occupied, in ``cells`` (bool [rows, cols], in place), each 4-connected region of free
+    cells whose greatest ``field`` value is below ``threshold``; returns how many regions."""
+    rows, cols = cells.shape
+    seen = np.zeros((rows, cols), np.bool_)
+    stack = np.empty(rows * cols, np.int32)  # MAX_MAP_CELLS < 2**31
+    filled = 0
+    for start in range(rows * cols):
+        r0, c0 = divmod(start, cols)
+        if cells[r0, c0] or seen[r0, c0]:
+            continue
+        seen[r0, c0] = True
+        top, best = 1, -np.inf
+        stack[0] = start
+        while top > 0:  # the region: its greatest field value
+            top -= 1
+            r, c = divmod(stack[top], cols)
+            best = max(best, field[r, c])
+            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= rr < rows and 0 <= cc < cols and not cells[rr, cc] and not seen[rr, cc]:
+                    seen[rr, cc] = True
+                    stack[top] = rr * cols + cc
+                    top += 1
+        if best >= threshold:
+            continue
+        filled += 1
+        cells[r0, c0] = True
+        top = 1
+        stack[0] = start
+        while top > 0:  # the same region again, filled as it is walked
+            top -= 1
+            r, c = divmod(stack[top], cols)
+            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= rr < rows and 0 <= cc < cols and not cells[rr, cc]:
+                    cells[rr, cc] = True
+                    stack[top] = rr * cols + cc
+                    top += 1
+    return filled
+
+
+def wall_quads(grid: GridMap, radius: float) -> np.ndarray:
+    """World corners [n, 4, 2] [m] of the walls' boxes: :func:`merge_rectangles` of
+    :func:`wall_cells`, then four thin boxes along the map's edge. Made once per map and
+    radius (:func:`trax_gym.sim.cache.per_grid`); read-only."""
+    from trax_gym.sim.cache import per_grid
+
+    return per_grid(grid, ("wall quads", radius), lambda: _wall_quads(grid, radius))
+
+
+def _wall_quads(grid: GridMap, radius: float) -> np.ndarray:
+    res = grid.resolution
+    w, h = grid.size
+    t = max(res, 0.05)
+    boxes = [
+        (r0 * res, r1 * res, c0 * res, c1 * res)
+        for r0, r1, c0, c1 in merge_rectangles(wall_cells(grid, radius))
+    ]
+    boxes += [(-t, 0, -t, w + t), (h, h + t, -t, w + t), (0, h, -t, 0), (0, h, w, w + t)]
+    # All corners into the world in one call (the same arithmetic per corner as one by one).
+    b = np.array(boxes, dtype=float).reshape(-1, 4)
+    y0, y1, x0, x1 = b.T
+    corners = grid.to_world(
+        np.stack((np.column_stack((x0, x1, x1, x0)), np.column_stack((y0, y0, y1, y1))), -1)
+    )
+    corners.setflags(write=False)
+    return corners
+
+
+def _add_walls(space: pymunk.Space, quads: np.ndarray) -> list[pymunk.Shape]:
+    """One static polygon per box of :func:`wall_quads`, added to ``space``.
+
+    Python's cycle collector is paused meanwhile: thousands of pymunk objects made in a row
+    would set it off again and again, and each pass walks every live object (the other
+    worlds' shapes too): up to three times the build's time, for no garbage.
+    """
+    shapes: list[pymunk.Shape] = []
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        body = space.static_body
+        for quad in quads.tolist():
+            shape = pymunk.Poly(body, [tuple(p) for p in quad])
+            shape.friction = 0.5
+            shape.collision_type = World.WALL
+            shapes.append(shape)
+        space.add(*shapes)
+    finally:
+        if paused:
+            gc.enable()
+    return shapes
 
 
 def _outline_samples(polygon: np.ndarray) -> tuple[np.ndarray, float]:
@@ -284,16 +463,58 @@ class World:
 
     def __init__(self, grid: GridMap, footprint: np.ndarray):
         self.grid = grid
+        self.footprint = np.array(footprint, dtype=float)
+        """The chair's polygon in its body frame [n, 2] [m]."""
+        self._outline, self._half_gap = _outline_samples(self.footprint)
+        self._r_max = float(np.max(np.hypot(*self.footprint.T)))
+        self.fast_path = True
+        """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
+        self._commands = np.empty((65, 3))
+        self.free_periods = 0
+        """Periods :meth:`advance` computed on the fast path since construction."""
+        self.obstacles: tuple[Obstacle, ...] = ()
+        self._any_movable = False
+        self._movable_bodies: list[pymunk.Body] = []
+        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
+        self._outlines_stale = True
+        """Whether movable obstacles may have moved since their outlines were written (only
+        pymunk's steps move them; the fast path runs only while they are at rest)."""
+        self._obstacle_bodies: list[pymunk.Body] = []
+        self._obstacle_shapes: list[pymunk.Shape] = []
+        self._shape_label: dict[pymunk.Shape, str] = {}
+        self._idle = False
+        self._build_space()
+        self._verts = np.array([tuple(v) for v in self.chair_shape.get_vertices()], dtype=float)
+        self._leaf = np.full(4, np.nan)  # the chassis's leaf box in pymunk's tree, mirrored
+        leaf_update_kernel(self._leaf, self._verts, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.time = 0.0
+        self.contacts: list[Contact] = []
+
+    def _build_space(self) -> None:
+        """A new pymunk space with the walls (their geometry made once per map and chair,
+        :func:`wall_quads`) and the chair at the origin."""
         self.space = pymunk.Space()
         self.space.collision_slop = 0.0005
         self.space.iterations = 15
-        self._walls = self._build_walls(grid)
-        self.space.add(*self._walls)
+        self.space.damping = FLOOR_DAMPING
+        self._walls = _add_walls(self.space, wall_quads(self.grid, hold_radius(self.footprint)))
+        self._wall_ids = lib.cpSpaceGetShapeIDCounter(self.space._space)
+        """pymunk's shape counter after the walls: the number the chair's shape gets."""
+        self._dynamic_peak = 1
+        """Most shapes the space's tree of moving shapes has held at once (see _renew)."""
+        self._added: list[pymunk.Body | pymunk.Shape | pymunk.Constraint] = []
+        """What was added to the space after the walls, in order (removed in reverse)."""
+        self._add_chair()
+
+    def _add_chair(self) -> None:
+        """New chassis and drive bodies, shape and joints, at the origin at rest, added to the
+        space in the order of a new world (the walls are there already)."""
+        footprint = self.footprint
         # The body's origin and centre of gravity are the rear-axle middle, the point the
         # tricycle model moves; mass and moment are set on the body (a shape with mass would
         # move the centre of gravity to the footprint's centroid).
         pts = _points(footprint)
-        centroid = np.mean(np.asarray(footprint, dtype=float), axis=0)
+        centroid = np.mean(footprint, axis=0)
         moment = pymunk.moment_for_poly(CHAIR_MASS, pts) + CHAIR_MASS * float(centroid @ centroid)
         self.chair_body = pymunk.Body(mass=CHAIR_MASS, moment=moment)
         self.chair_body.center_of_gravity = (0.0, 0.0)
@@ -310,69 +531,58 @@ class World:
         for joint, limit in ((pivot, DRIVE_FORCE), (gear, DRIVE_TORQUE)):
             joint.max_bias = 0.0
             joint.max_force = limit
-        self.space.add(self.control_body, pivot, gear)
-        self.space.damping = FLOOR_DAMPING
-        self.space.add(self.chair_body, self.chair_shape)
-        self._outline, self._half_gap = _outline_samples(np.asarray(footprint, dtype=float))
-        self._r_max = float(np.max(np.hypot(*np.asarray(footprint, dtype=float).T)))
-        self.fast_path = True
-        self._commands = np.empty((65, 3))
-        self._verts = np.array([tuple(v) for v in self.chair_shape.get_vertices()], dtype=float)
-        self._leaf = np.full(4, np.nan)  # the chassis's leaf box in pymunk's tree, mirrored
+        self._added = [self.control_body, pivot, gear, self.chair_body, self.chair_shape]
+        for item in self._added:
+            self.space.add(item)
+
+    def _renew(self, moving: int) -> None:
+        """Bring the space back to the state of a new world (walls only) and add a new chair.
+
+        pymunk's space keeps state from one drive to the next: the number it gives the next
+        shape (shape numbers order its hash sets), the collision pairs cached in its bounding-
+        box trees, the contacts and impulses of recent steps, the joints' impulses and the last
+        step's length (which scales them). Everything added after the walls is removed in the
+        reverse order of its adding, which leaves the trees as they were with the walls alone;
+        the shape counter and the last step length are set back; the chair's bodies, shape and
+        joints are made anew. A drive on a renewed world is then the drive on a new one, bit
+        for bit (tests/test_world_reuse.py).
+
+        One thing cannot be set back: the table of the tree of moving shapes (the chair and the
+        ``moving`` obstacles) grows at five shapes and never shrinks, and the order of its
+        updates follows the table. A space whose table has grown is built anew.
+        """
+        self._obstacle_bodies, self._obstacle_shapes = [], []
+        if self._dynamic_peak >= _GROWN_TABLE:
+            self._build_space()
+        else:
+            space = self.space
+            for item in reversed(self._added):
+                space.remove(item)
+            lib.cpSpaceSetShapeIDCounter(space._space, self._wall_ids)
+            lib.cpSpaceSetCurrentTimeStep(space._space, 0.0)
+            self._add_chair()
+        self._dynamic_peak = max(self._dynamic_peak, 1 + moving)
+        self._leaf[:] = np.nan
         leaf_update_kernel(self._leaf, self._verts, 0.0, 0.0, 0.0, 0.0, 0.0)
-        """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
-        self.free_periods = 0
-        """Periods :meth:`advance` computed on the fast path since construction."""
-        self.obstacles: tuple[Obstacle, ...] = ()
-        self._any_movable = False
-        self._outlines: tuple[np.ndarray, np.ndarray] | None = None
-        self._outlines_stale = True
-        """Whether movable obstacles may have moved since their outlines were written (only
-        pymunk's steps move them; the fast path runs only while they are at rest)."""
-        self._obstacle_bodies: list[pymunk.Body] = []
-        self._obstacle_shapes: list[pymunk.Shape] = []
-        self._shape_label: dict[pymunk.Shape, str] = {}
-        self.time = 0.0
-        self.contacts: list[Contact] = []
+
+    def give_back(self) -> None:
+        """Hand the world to the next chair of this map and footprint (:func:`take_world`);
+        the chair that gave it back must not use it again. Twice is once."""
+        if not self._idle:
+            self._idle = True
+            _idle_worlds(self.grid, self.footprint).append(self)
 
     @property
     def wall_count(self) -> int:
         """Number of static wall shapes (merged rectangles plus the four map edges)."""
         return len(self._walls)
 
-    def _build_walls(self, grid: GridMap) -> list[pymunk.Shape]:
-        res = grid.resolution
-        body = self.space.static_body
-        shapes: list[pymunk.Shape] = []
-        w, h = grid.size
-        t = max(res, 0.05)
-        boxes = [
-            (r0 * res, r1 * res, c0 * res, c1 * res)
-            for r0, r1, c0, c1 in merge_rectangles(grid.occupied)
-        ]
-        boxes += [(-t, 0, -t, w + t), (h, h + t, -t, w + t), (0, h, -t, 0), (0, h, w, w + t)]
-        # All corners into the world in one call (the same arithmetic per corner as one by one).
-        b = np.array(boxes, dtype=float).reshape(-1, 4)
-        y0, y1, x0, x1 = b.T
-        corners = grid.to_world(
-            np.stack((np.column_stack((x0, x1, x1, x0)), np.column_stack((y0, y0, y1, y1))), -1)
-        )
-        for quad in corners.tolist():
-            shape = pymunk.Poly(body, [tuple(p) for p in quad])
-            shape.friction = 0.5
-            shape.collision_type = self.WALL
-            shapes.append(shape)
-        return shapes
-
     def reset(self, pose, obstacles: tuple[Obstacle, ...] = ()) -> None:
-        """Place the chair at pose (x, y, θ) at rest and replace the obstacles."""
-        for b in self._obstacle_bodies:
-            if b is not self.space.static_body:
-                self.space.remove(b)
-        for s in self._obstacle_shapes:
-            self.space.remove(s)
-        self._obstacle_bodies, self._obstacle_shapes = [], []
-        self._shape_label = {s: "wall" for s in self._walls}
+        """Place the chair at pose (x, y, θ) at rest and replace the obstacles: the space as a
+        new world's (see :meth:`_renew`), so that a drive does not depend on the drives before
+        it on this world."""
+        self._renew(sum(ob.movable for ob in obstacles))
+        self._shape_label = {}
         for i, ob in enumerate(obstacles):
             body, shape = self._make_obstacle(ob)
             self._obstacle_bodies.append(body)
@@ -410,6 +620,7 @@ class World:
         if ob.movable:
             shape.mass = ob.mass
         self.space.add(body, shape)
+        self._added += (body, shape)
         return body, shape
 
     @property
@@ -511,7 +722,9 @@ class World:
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
         a, b = arbiter.shapes
         other = b if a is self.chair_shape else a
-        label = self._shape_label.get(other, "unknown")
+        label = self._shape_label.get(other) or (
+            "wall" if other.collision_type == self.WALL else "unknown"
+        )
         for point in arbiter.contact_point_set.points:
             p = point.point_a if a is self.chair_shape else point.point_b
             self.contacts.append(Contact(self.time, p.x, p.y, label))
@@ -574,3 +787,23 @@ class World:
         return np.array(
             [(b.position.x, b.position.y, b.angle) for b in self._obstacle_bodies], dtype=float
         ).reshape(-1, 3)
+
+
+def _idle_worlds(grid: GridMap, footprint: np.ndarray) -> list[World]:
+    from trax_gym.sim.cache import per_grid
+
+    key = ("idle worlds", np.asarray(footprint, dtype=float).tobytes())
+    return per_grid(grid, key, list)
+
+
+def take_world(grid: GridMap, footprint: np.ndarray) -> World:
+    """A world of ``grid`` for a chair of ``footprint``: one this process built before and
+    that its chair gave back (:meth:`World.give_back`), else a new one. Every drive on it is
+    the drive on a new world (:meth:`World.reset`), so a benchmark worker builds the walls of
+    a map once, and a training run once per env it steps at the same time."""
+    idle = _idle_worlds(grid, footprint)
+    if idle:
+        world = idle.pop()
+        world.fast_path, world.free_periods, world._idle = True, 0, False
+        return world
+    return World(grid, footprint)
