@@ -131,7 +131,8 @@ def test_rotated_map_draws_walls_where_they_are():
     occ[10:20, 25] = True  # an inner wall
     grid = GridMap.from_occupancy(occ, 0.05, origin=(2.0, 1.0, math.pi / 2))
     r = Renderer(grid, pixels_per_metre=60)
-    assert r.shape == (90, 150, 3)  # drawn in the map frame: 2.5 m along x, 1.5 m along y
+    # north-up world frame: the map's 2.5 m along its x run along the world's y
+    assert r.shape == (150, 90, 3)
     frame = r.draw(SceneView(grid))
     res = grid.resolution
     for row, col in [(15, 25), (10, 25), (0, 7), (29, 40), (12, 0)]:
@@ -240,3 +241,34 @@ def test_human_window_needs_pygame_even_when_installed(monkeypatch):
     monkeypatch.setitem(sys.modules, "pygame", None)  # makes `import pygame` fail
     with pytest.raises(DependencyNotInstalled, match="pygame is not installed"):
         HumanWindow()
+
+
+def test_a_map_with_origin_yaw_pi_is_drawn_north_up_in_the_world_frame():
+    """map_server origin yaw π: the map's +x runs to the world's −x. The picture is the world
+    (north up), so the wall at the map's far column end is on the image's *left*, and the
+    whole image is the unturned map's image turned half a turn."""
+    occ = np.zeros((40, 60), bool)  # 3 m along the map's x, 2 m along its y
+    occ[:, 55:] = True  # a wall at the map's far x end
+    occ[30:, :10] = True  # a block at the map's near x end, top rows
+    plain = GridMap.from_occupancy(occ, 0.05)
+    turned = GridMap.from_occupancy(occ, 0.05, origin=(3.0, 2.0, math.pi))
+    a = Renderer(plain, pixels_per_metre=40).draw(SceneView(plain))
+    r = Renderer(turned, pixels_per_metre=40)
+    b = r.draw(SceneView(turned))
+    assert b.shape == a.shape == (80, 120, 3)
+    assert r.corner == pytest.approx((0.0, 0.0))  # the box the turned map covers in the world
+    # the wall (map x ≥ 2.75 m) is at world x ≤ 0.25 m: the left of the picture
+    assert pixel(b, r, (0.1, 1.5)) == OCCUPIED_RGB
+    assert pixel(b, r, (2.9, 1.5)) == FREE_RGB
+    assert (b[5:40, :8] == OCCUPIED_RGB).all() and (b[5:40, -8:] == FREE_RGB).all()
+    # the block (map x < 0.5 m, map y ≥ 1.5 m) is at world x > 2.5 m, y < 0.5 m: bottom right
+    assert pixel(b, r, (2.8, 0.2)) == OCCUPIED_RGB
+    assert pixel(b, r, (2.8, 1.8)) == FREE_RGB
+    # away from the scale bars (bottom left in both), the plain picture turned half a turn
+    half = np.rot90(a, 2)
+    np.testing.assert_array_equal(b[:40, :60], half[:40, :60])
+    np.testing.assert_array_equal(b[40:, 60:], half[40:, 60:])
+    # every world point lands on the colour of the cell the map says is there
+    for world in [(1.0, 1.2), (1.5, 1.0), (2.6, 1.95), (0.05, 1.9), (2.7, 0.3)]:
+        want = OCCUPIED_RGB if turned.is_occupied(np.array(world)) else FREE_RGB
+        assert pixel(b, r, world) == want, world

@@ -1,18 +1,21 @@
 """Top-down rendering of a scene to an RGB image (Pillow only, works headless).
 
 Everything handed to this module is in world metres; the conversion to pixels happens here and
-nowhere else. The image is drawn in the *map* frame: pixel columns grow along the map's x axis,
-the map's y axis points up the image (image row 0 is at the top), so a map whose origin has a
-yaw still shows its grid axis-aligned and world points are rotated into it with
-:meth:`GridMap.to_map_frame`.
+nowhere else. The image is drawn north-up in the *world* frame: pixel columns grow along the
+world's x axis and its y axis points up the image (image row 0 is at the top). A map whose
+origin has a yaw (map_server's third ``origin`` value) is drawn turned by that yaw, inside the
+axis-aligned box of its four corners (:func:`world_bounds`); the parts of that box off the map
+are drawn as unknown. So the picture of a map with origin yaw π is the world as the chair
+drives it, not the grid's rows and columns.
 
 The grid (and the global path with it, while the same path object is drawn) is rasterised once
 and cached; each frame copies that background and draws only the overlays on it, which keeps a
 900-pixel frame within a few milliseconds, fast enough for video.
 
 Pixel coordinates from :meth:`Renderer.to_pixels` are continuous ``(col, row)`` [px]: pixel
-``(c, r)`` of the image covers ``[c, c + 1) × [r, r + 1)``, so the map origin corner (the lower
-left corner of cell (0, 0)) is at ``(0, H)``, the bottom-left corner of the bottom-left pixel.
+``(c, r)`` of the image covers ``[c, c + 1) × [r, r + 1)``, so the lower left corner of the
+map's box (for a map without yaw its origin) is at ``(0, H)``, the bottom-left corner of the
+bottom-left pixel.
 
 :class:`HumanWindow` shows frames in a pygame window; pygame is optional
 (``pip install "trax-gym[render]"``) and imported only when a window is opened.
@@ -70,6 +73,19 @@ def _font() -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
     return ImageFont.load_default(size=13)
 
 
+def world_bounds(grid: GridMap) -> tuple[float, float, float, float]:
+    """(x min, y min, x max, y max) [m]: the axis-aligned world box around the map's four
+    corners (the map itself for an origin yaw of 0; turned for any other yaw)."""
+    width, height = grid.size
+    corners = grid.to_world(np.array([[0.0, 0.0], [width, 0.0], [width, height], [0.0, height]]))
+    # a right-angle yaw gives corners off by rounding (cos π/2 ≈ 6e-17): snap to the cell size
+    lo = corners.min(axis=0)
+    hi = corners.max(axis=0)
+    tidy = 1e-9 * max(1.0, float(np.abs(corners).max()))
+    lo, hi = np.round(lo / tidy) * tidy, np.round(hi / tidy) * tidy
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
 @dataclass(frozen=True)
 class SceneView:
     """Everything to draw, in world metres.
@@ -103,8 +119,9 @@ class Renderer:
     """Draws :class:`SceneView` s of one grid map to RGB arrays [H, W, 3] uint8.
 
     ``pixels_per_metre`` [px/m] sets the scale; if None it is chosen so that the longer side of
-    the map is ``max_pixels`` [px]. The image is ``round(width·ppm)`` × ``round(height·ppm)``
-    pixels for a map of width × height [m].
+    the map's world box (:func:`world_bounds`) is ``max_pixels`` [px]. The image is
+    ``round(width·ppm)`` × ``round(height·ppm)`` pixels for a box of width × height [m]
+    (for a map without origin yaw, the map's own size).
     """
 
     def __init__(
@@ -114,7 +131,8 @@ class Renderer:
         pixels_per_metre: float | None = None,
         max_pixels: int = 900,
     ):
-        width_m, height_m = grid.size
+        x0, y0, x1, y1 = world_bounds(grid)
+        width_m, height_m = x1 - x0, y1 - y0
         if pixels_per_metre is None:
             if max_pixels < 1:
                 raise ValueError(f"max_pixels must be >= 1, got {max_pixels}")
@@ -122,6 +140,8 @@ class Renderer:
         if not (math.isfinite(pixels_per_metre) and pixels_per_metre > 0):
             raise ValueError(f"pixels_per_metre must be finite and > 0, got {pixels_per_metre}")
         self.grid = grid
+        self.corner = (x0, y0)
+        """World (x, y) [m] of the image's lower left corner."""
         self.pixels_per_metre = float(pixels_per_metre)
         self.width = max(1, round(width_m * self.pixels_per_metre))
         self.height = max(1, round(height_m * self.pixels_per_metre))
@@ -139,11 +159,16 @@ class Renderer:
     def to_pixels(self, world_xy: np.ndarray) -> np.ndarray:
         """World points [..., 2] [m] → continuous pixel coordinates (col, row) [..., 2] [px].
 
-        Pixel (c, r) covers [c, c+1) × [r, r+1); the map origin corner maps to (0, H), so
-        ``floor`` of the result indexes the image as ``frame[row, col]``.
+        Pixel (c, r) covers [c, c+1) × [r, r+1); the lower left corner of the map's world box
+        (:attr:`corner`) maps to (0, H), so ``floor`` of the result indexes the image as
+        ``frame[row, col]``. North up: +x to the right, +y up, whatever the map's origin yaw.
         """
-        q = self.grid.to_map_frame(world_xy) * self.pixels_per_metre
-        return np.stack((q[..., 0], self.height - q[..., 1]), -1)
+        p = np.asarray(world_xy, dtype=float)
+        ppm = self.pixels_per_metre
+        return np.stack(
+            ((p[..., 0] - self.corner[0]) * ppm, self.height - (p[..., 1] - self.corner[1]) * ppm),
+            -1,
+        )
 
     def _xy(self, world_xy: np.ndarray) -> list[tuple[float, float]]:
         """World points [k, 2] [m] → Pillow vertex list (Pillow puts integers at pixel centres)."""
@@ -153,14 +178,26 @@ class Renderer:
     # -- cached background ----------------------------------------------------------------------
 
     def _rasterise_grid(self) -> Image.Image:
-        """The grid as an image at the render scale (built with numpy, scaled NEAREST)."""
+        """The grid as an image at the render scale: each pixel the colour of the cell under
+        its centre (nearest), found through the map's origin pose; off the map, unknown."""
         cells = self.grid.cells
-        img = np.empty((*cells.shape, 3), dtype=np.uint8)
-        img[...] = UNKNOWN_RGB  # anything neither FREE nor OCCUPIED
-        img[cells == FREE] = FREE_RGB
-        img[cells == OCCUPIED] = OCCUPIED_RGB
-        small = Image.fromarray(np.ascontiguousarray(img[::-1]))  # row 0 (bottom) to the bottom
-        return small.resize((self.width, self.height), Image.Resampling.NEAREST)
+        colours = np.empty((3, 3), dtype=np.uint8)  # by code: FREE, OCCUPIED, anything else
+        colours[:] = FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB
+        code = np.full(cells.shape, 2, dtype=np.int8)
+        code[cells == FREE] = 0
+        code[cells == OCCUPIED] = 1
+        ppm = self.pixels_per_metre
+        xs = self.corner[0] + (np.arange(self.width) + 0.5) / ppm
+        ys = self.corner[1] + (self.height - np.arange(self.height) - 0.5) / ppm
+        img = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        for start in range(0, self.height, 256):  # in bands of rows: bounded memory on big maps
+            band = ys[start : start + 256]
+            pts = np.stack(np.broadcast_arrays(xs[None, :], band[:, None]), -1)
+            row, col, inside = self.grid.cell_index(pts)
+            pick = np.full(inside.shape, 2, dtype=np.int8)
+            pick[inside] = code[row[inside], col[inside]]
+            img[start : start + len(band)] = colours[pick]
+        return Image.fromarray(img)
 
     def _compose_base(self, path: GlobalPath | None) -> Image.Image:
         """Grid + path + scale bar, the part of a frame that does not change within an episode."""

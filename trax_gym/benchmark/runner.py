@@ -593,9 +593,12 @@ PICTURE_PPM = 20.0
 
 
 def picture_ppm(grid) -> float:
-    """Scale of a scenario picture [px/m]: the longer side 900 px, but never under
-    :data:`PICTURE_PPM` (a 70 m floor is 1400 px wide)."""
-    return max(PICTURE_PPM, 900.0 / max(grid.size))
+    """Scale of a scenario picture [px/m]: the longer side of the map's world box 900 px, but
+    never under :data:`PICTURE_PPM` (a 70 m floor is 1400 px wide)."""
+    from trax_gym.render import world_bounds
+
+    x0, y0, x1, y1 = world_bounds(grid)
+    return max(PICTURE_PPM, 900.0 / max(x1 - x0, y1 - y0))
 
 
 def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
