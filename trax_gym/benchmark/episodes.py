@@ -131,6 +131,8 @@ class EpisodeRecord:
     """success · OT / clip(AT, 2 OT, 8 OT) (metrics.barn_score)."""
     trace: list
     """True positions [[x, y], ...] every step."""
+    headings: list
+    """True headings θ [rad] at the points of ``trace`` (the chair's footprint in a replay)."""
     obstacles: list
     """The unmapped obstacles at reset, fixed and drawn, as :class:`Obstacle` fields [m, rad]."""
     agent_stats: dict
@@ -168,6 +170,7 @@ def run_episode(
     agent = make_agent(agent_name, Prior.from_scenario(scenario_data))
     agent.reset()
     trace = [info["true_pose"][:2].tolist()]
+    headings = [float(info["true_pose"][2])]
     cross, clearance, compute, u2s = [], [info["clearance"]], [], []
     steps, outcome = 0, "timeout"
     while True:
@@ -181,6 +184,7 @@ def run_episode(
         u2s.append(float(action[1]))
         steps += 1
         trace.append(info["true_pose"][:2].tolist())
+        headings.append(float(info["true_pose"][2]))
         cross.append(abs(info["cross_track"]))
         clearance.append(info["clearance"])
         if info["is_success"]:
@@ -218,6 +222,7 @@ def run_episode(
         reference_speed=float(reference_speed),
         barn_score=metrics.barn_score(outcome == "success", float(info["time"]), ot),
         trace=pts.round(4).tolist(),
+        headings=np.round(headings, 4).tolist(),
         obstacles=obstacles,
         agent_stats=agent.stats() if hasattr(agent, "stats") else {},
     )

@@ -16,12 +16,15 @@ A run writes into its output folder:
   with 95% bootstrap intervals, time to goal, path length, RMS and largest cross-track error to
   the global path, RMS rate of u2; the least clearance; compute time per step (median and 95th
   percentile). Every metric is a function in :mod:`trax_gym.benchmark.metrics`;
-- ``<scenario>.png`` — the map with every episode's true trace per agent, the unmapped obstacles,
-  collisions (red x) and stops (magenta) marked, a legend below; ``ladder.png`` when the run has
-  ladder levels; ``difficulty.png`` (success against each difficulty metric,
-  :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's metrics;
+- ``<scenario>.png`` — the map (north up, in the world frame) with every episode's true trace per
+  agent, the unmapped obstacles, collisions (red x) and stops (magenta) marked, a legend below;
+  ``ladder.png`` when the run has ladder levels; ``difficulty.png`` (success against each
+  difficulty metric, :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's
+  metrics;
 - ``tables.md`` — learned policies on seen and unseen worlds, and agents with and without the
-  shield (:mod:`trax_gym.benchmark.tables`), when the run has either.
+  shield (:mod:`trax_gym.benchmark.tables`), when the run has either;
+- ``report.html`` — all of it to browse offline: sortable, filterable tables, the pictures and a
+  replay of each episode (:mod:`trax_gym.benchmark.report`; ``trax-gym report DIR`` rewrites it).
 
 The exit status of :func:`main` is 0 when every episode ran, 1 when any errored, 2 for bad
 arguments or output paths (:class:`RunError`, one line, before anything is written), 130 on
@@ -249,6 +252,7 @@ def _header(
             "reference_speed",
             "barn_score",
             "trace",
+            "headings",
             "obstacles",
             "wall_s",
         ],
@@ -481,6 +485,12 @@ def run(
     for stale in out.glob("*.png"):  # pictures of an earlier, partial state of this run
         if stale not in keep:
             stale.unlink()
+    from trax_gym.benchmark.report import write_report
+
+    try:
+        write_report(out, records, header, {i: sc for i, (_, sc) in loaded.items()})
+    except OSError as exc:
+        raise RunError(f"{out}: cannot write the report ({exc.strerror or exc})") from None
     return records
 
 
@@ -561,23 +571,29 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     rule = "|" + "|".join("---" if i < 2 else "---:" for i in range(len(_COLUMNS))) + "|"
     lines = [head, rule]
     for row in rows:
-        row = {
-            **row,
-            "success_ci": f"[{row['success_lo']:.0%}, {row['success_hi']:.0%}]",
-            "barn": f"{row['barn_score']:.3f} [{row['barn_lo']:.3f}, {row['barn_hi']:.3f}]",
-        }
-        cells = []
-        for _, key, fmt in _COLUMNS:
-            v = row[key]
-            if isinstance(v, float) and math.isnan(v):
-                cells.append("–")
-            elif key in _WITH_CI:  # an IQM with its interval
-                lo, hi = (fmt.format(row[f"{key}_{end}"]) for end in ("lo", "hi"))
-                cells.append(f"{fmt.format(v)} [{lo}, {hi}]")
-            else:
-                cells.append(fmt.format(v))
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(summary_cells(row)) + " |")
     return "\n".join(lines)
+
+
+def summary_cells(row: dict[str, Any]) -> list[str]:
+    """The cells of one summary row as text, in the order of the summary's columns (an IQM
+    with its interval, "–" where there is no value); summary.md and report.html show these."""
+    row = {
+        **row,
+        "success_ci": f"[{row['success_lo']:.0%}, {row['success_hi']:.0%}]",
+        "barn": f"{row['barn_score']:.3f} [{row['barn_lo']:.3f}, {row['barn_hi']:.3f}]",
+    }
+    cells = []
+    for _, key, fmt in _COLUMNS:
+        v = row[key]
+        if isinstance(v, float) and math.isnan(v):
+            cells.append("–")
+        elif key in _WITH_CI:  # an IQM with its interval
+            lo, hi = (fmt.format(row[f"{key}_{end}"]) for end in ("lo", "hi"))
+            cells.append(f"{fmt.format(v)} [{lo}, {hi}]")
+        else:
+            cells.append(fmt.format(v))
+    return cells
 
 
 def csv(rows: list[dict[str, Any]]) -> str:
@@ -841,8 +857,8 @@ def _main(args) -> int:
     print(markdown(summarise(records)))
     print(
         f"\n{len(records)} episodes in {time.perf_counter() - started:.0f} s; wrote "
-        f"{out / 'episodes.jsonl'}, {out / 'summary.md'}, {out / 'summary.csv'} and one "
-        f"picture per scenario in {out}/"
+        f"{out / 'episodes.jsonl'}, {out / 'summary.md'}, {out / 'summary.csv'}, one "
+        f"picture per scenario in {out}/ and {out / 'report.html'} to browse them"
     )
     error = first_error(records)
     if error:
