@@ -9,6 +9,7 @@
                        [--agents a,b|policy:DIR] [--seeds 3] [--workers 2] [--out DIR]
                        [--resume] [--reference-speed M/S]
     trax-gym report RUN_DIR
+    trax-gym compare RUN_A RUN_B [--out FILE.md]
     trax-gym generate buildings --seeds 0:1000 --out DIR [--corridor-width 1.5:2.6 ...]
                                 [--workers 2]
     trax-gym train --algo ppo|sac --scenario NAME ... | --ladder [--steps N] [--out DIR]
@@ -227,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
         help="speed of the BARN score's optimal time OT = route length / speed (default: the "
         "top speed the action bounds allow for each scenario's profile, 2.78 m/s for trax)",
     )
+    from trax_gym.benchmark.compare import add_parser as _add_compare
     from trax_gym.benchmark.report import add_parser as _add_report
     from trax_gym.calibration.cli import add_commands as _add_calibration
     from trax_gym.hardware.cli import add_drive_parser
@@ -235,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
 
     _add_generate_parser(sub)
     _add_report(sub)
+    _add_compare(sub)
     add_train_parser(sub)
     _add_calibration(sub)
     add_player_server_parser(sub)

@@ -2,7 +2,7 @@
 
 Per episode: :func:`path_length`, :func:`rms`, :func:`max_abs`, :func:`u2_smoothness`,
 :func:`optimal_time`, :func:`barn_score`. Over episodes: :func:`iqm` and
-:func:`bootstrap_ci`.
+:func:`bootstrap_ci`; between two runs' paired episodes: :func:`paired_bootstrap_ci`.
 """
 
 from __future__ import annotations
@@ -103,4 +103,29 @@ def bootstrap_ci(
     rng = np.random.default_rng(seed)
     stats = np.asarray(statistic(v[rng.integers(0, v.size, (n, v.size))], axis=1))
     lo, hi = np.quantile(stats, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
+
+
+def paired_bootstrap_ci(
+    a: Sequence[float] | np.ndarray,
+    b: Sequence[float] | np.ndarray,
+    statistic: Callable[..., Any] = iqm,
+    *,
+    n: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of statistic(b) − statistic(a) over paired values: the
+    pairs (a_i, b_i) — one episode's identity in two runs — are resampled together ``n`` times,
+    so what the two runs share (the scenario, the seed's obstacles) cancels. Seeded; NaN for
+    no pairs. ``statistic(samples, axis=1)`` as for :func:`bootstrap_ci`."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape:
+        raise ValueError(f"paired values must have one shape, got {x.shape} and {y.shape}")
+    if x.size == 0:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, x.size, (n, x.size))
+    diffs = np.asarray(statistic(y[pick], axis=1)) - np.asarray(statistic(x[pick], axis=1))
+    lo, hi = np.quantile(diffs, [(1 - level) / 2, (1 + level) / 2])
     return float(lo), float(hi)
