@@ -345,6 +345,52 @@ def _marker(draw: ImageDraw.ImageDraw, c: float, r: float, s: float, kind: str) 
         raise ValueError(f"unknown marker kind {kind!r}; expected one of {MARKER_KINDS}")
 
 
+def crop(grid: GridMap, centre, size: float) -> GridMap | None:
+    """The part of ``grid`` in a square of side ``size`` [m] (in the map's frame) around world
+    point ``centre``: its cells with the same resolution and origin yaw, the origin moved to
+    the part's corner; None if the square misses the map."""
+    q = grid.to_map_frame(np.asarray(centre, dtype=float)) / grid.resolution
+    half = 0.5 * size / grid.resolution
+    rows, cols = grid.shape
+    c0, c1 = max(0, math.floor(q[0] - half)), min(cols, math.ceil(q[0] + half))
+    r0, r1 = max(0, math.floor(q[1] - half)), min(rows, math.ceil(q[1] + half))
+    if c1 <= c0 or r1 <= r0:
+        return None
+    x, y = grid.to_world(np.array([c0, r0], dtype=float) * grid.resolution)
+    origin = (float(x), float(y), grid.origin[2])
+    return GridMap(grid.cells[r0:r1, c0:c1], grid.resolution, origin, name=grid.name)
+
+
+def with_insets(frame: np.ndarray, insets: list[tuple[np.ndarray, str]]) -> np.ndarray:
+    """``frame`` [H, W, 3] at the top left with ``insets`` (image, caption) in rows below it,
+    each framed and captioned above, wrapping at the wider of the frame and one inset."""
+    if not insets:
+        return frame
+    font = _font()
+    line_h, gap = 18, 10
+    width = max(frame.shape[1], max(im.shape[1] for im, _ in insets) + 2 * _MARGIN_PX)
+    places: list[tuple[int, int]] = []
+    x, y, row_h = _MARGIN_PX, frame.shape[0] + gap, 0
+    for im, _ in insets:
+        h, w = im.shape[0] + line_h + 2, im.shape[1] + 2
+        if x + w > width - _MARGIN_PX + 1 and x > _MARGIN_PX:
+            x, y, row_h = _MARGIN_PX, y + row_h + gap, 0
+        places.append((x, y))
+        x, row_h = x + w + gap, max(row_h, h)
+    image = Image.new("RGB", (width, y + row_h + gap), LABEL_BOX_RGB)
+    image.paste(Image.fromarray(frame), (0, 0))
+    draw = ImageDraw.Draw(image)
+    for (im, caption), (x0, y0) in zip(insets, places):
+        text = caption
+        while text and draw.textlength(text, font=font) > im.shape[1]:
+            text = text[:-2] + "…" if len(text) > 2 else ""
+        draw.text((x0, y0 + 2), text, fill=TEXT_RGB, font=font)
+        top = y0 + line_h
+        draw.rectangle((x0, top, x0 + im.shape[1] + 1, top + im.shape[0] + 1), outline=OUTLINE_RGB)
+        image.paste(Image.fromarray(im), (x0 + 1, top + 1))
+    return np.array(image)
+
+
 LEGEND_KINDS = ("line", "path", "checkpoint", "obstacle", "outline", *MARKER_KINDS)
 
 

@@ -617,20 +617,91 @@ def picture_ppm(grid) -> float:
     return max(PICTURE_PPM, 900.0 / max(x1 - x0, y1 - y0))
 
 
+INSET_SIZE = 5.0
+"""Side of a zoomed inset around a collision or a stop [m]."""
+INSET_PPM = 60.0
+"""Scale of a zoomed inset [px/m] (a 5 m square is 300 px)."""
+INSETS = 6
+"""Most zoomed insets per picture; failures within a quarter inset of one another share one."""
+
+
+def _failures(recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The collisions and stops of ``recs`` grouped by place: one group per inset, in record
+    order, each {"centre", "ends": [(record, x, y, θ)]} (θ the heading at the end)."""
+    from trax_gym.benchmark.report import headings_of
+
+    groups: list[dict[str, Any]] = []
+    for r in recs:
+        if r["outcome"] not in ("collision", "stopped"):
+            continue
+        x, y = (float(v) for v in r["trace"][-1])
+        theta = headings_of(r)[0][-1]
+        for g in groups:
+            if math.hypot(x - g["centre"][0], y - g["centre"][1]) < INSET_SIZE / 4:
+                g["ends"].append((r, x, y, theta))
+                break
+        else:
+            groups.append({"centre": (x, y), "ends": [(r, x, y, theta)]})
+    return groups
+
+
+def failure_insets(sc, groups: list[dict[str, Any]], agents: list[str], view) -> list:
+    """Zoomed insets of the first :data:`INSETS` places in ``groups`` (:func:`_failures`):
+    (image, caption, centre) each, the scenario's :class:`SceneView` ``view`` drawn on the
+    :data:`INSET_SIZE` m square of the map around the place at :data:`INSET_PPM`, with the
+    chair's footprint (the profile's rectangle) outlined in the agent's colour at the pose
+    where each of its episodes ended."""
+    import dataclasses
+
+    from trax_gym.render import Renderer, crop
+
+    corners = sc.profile.geometry.corners
+    insets = []
+    for g in groups[:INSETS]:
+        part = crop(sc.grid, g["centre"], INSET_SIZE)
+        if part is None:  # the place is off the map
+            continue
+        chairs = []
+        for r, x, y, theta in g["ends"]:
+            c, s = math.cos(theta), math.sin(theta)
+            body = np.column_stack(
+                (
+                    x + c * corners[:, 0] - s * corners[:, 1],
+                    y + s * corners[:, 0] + c * corners[:, 1],
+                )
+            )
+            chairs.append((body, agent_colour(agents, r["agent"])))
+        zoom = dataclasses.replace(view, grid=part, outlines=(*view.outlines, *chairs))
+        caption = ", ".join(
+            f"{'collision' if r['outcome'] == 'collision' else 'stop'} {r['agent']} #{r['index']}"
+            for r, *_ in g["ends"]
+        )
+        insets.append((Renderer(part, pixels_per_metre=INSET_PPM).draw(zoom), caption, g["centre"]))
+    return insets
+
+
 def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
-    """One picture per scenario: every episode's trace by agent; collisions and stops marked;
-    the scenario's fixed unmapped obstacles filled, those drawn at each reset outlined in the
-    episode's agent colour; a legend below the map. ``scenarios`` as :func:`load_scenarios`
-    gives them; a picture is ``<name>.png``, or ``<identity>.png`` where two scenarios of the
-    run share a name. Returns the files written."""
-    from PIL import Image
+    """One picture per scenario, north up in the world frame at :func:`picture_ppm`: every
+    episode's trace by agent; collisions and stops marked; the scenario's fixed unmapped
+    obstacles filled, those drawn at each reset outlined in the episode's agent colour; below
+    the map, numbered zoomed insets (:data:`INSET_SIZE` m at :data:`INSET_PPM` px/m) around
+    the collisions and stops with the chair's footprint where each episode ended, then the
+    legend. ``scenarios`` as :func:`load_scenarios` gives them; a picture is ``<name>.png``,
+    or ``<identity>.png`` where two scenarios of the run share a name. Returns the files
+    written."""
+    from PIL import Image, ImageDraw
 
     from trax_gym.render import (
         CHECKPOINT_RGB,
+        LABEL_BOX_RGB,
         OBSTACLE_RGB,
+        OUTLINE_RGB,
         PATH_RGB,
+        TEXT_RGB,
         Renderer,
         SceneView,
+        _font,
+        with_insets,
         with_legend,
     )
     from trax_gym.scenarios.scenario import obstacle_outline
@@ -664,16 +735,40 @@ def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
         if outlines:
             entries.append(("outline", (0, 0, 0), "drawn at reset (agent colour)"))
         entries += [("collision", (0, 0, 0), "collision"), ("stop", (0, 0, 0), "stopped")]
+        markers.sort(key=lambda m: m[2] == "collision")  # a thin x over a square, not under
+        obstacles = tuple(obstacle_outline(ob, n=24) for ob in sc.obstacles)
         view = SceneView(
             grid=sc.grid,
             path=sc.path,
-            obstacles=tuple(obstacle_outline(ob, n=24) for ob in sc.obstacles),
+            obstacles=obstacles,
             outlines=tuple(outlines),
             traces=tuple(traces),
             markers=tuple(markers),
         )
-        frame = Renderer(sc.grid, pixels_per_metre=picture_ppm(sc.grid)).draw(view)
-        image = with_legend(frame, entries, f"{sc.name}: {len(recs)} episodes")
+        renderer = Renderer(sc.grid, pixels_per_metre=picture_ppm(sc.grid))
+        frame = renderer.draw(view)
+        groups = _failures(recs)
+        insets = failure_insets(sc, groups, agents, view)
+        if insets:
+            image = Image.fromarray(frame)
+            pen = ImageDraw.Draw(image)
+            for number, (_, _, centre) in enumerate(insets, 1):  # the inset's number at its place
+                col, row = renderer.to_pixels(np.asarray(centre))
+                label = str(number)
+                box = pen.textbbox((col + 9, row - 22), label, font=_font())
+                pen.rectangle(
+                    (box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1),
+                    fill=LABEL_BOX_RGB,
+                    outline=OUTLINE_RGB,
+                )
+                pen.text((col + 9, row - 22), label, fill=TEXT_RGB, font=_font())
+            frame = np.array(image)
+            entries.append(("outline", (0, 0, 0), "chair at the end, in the insets (agent colour)"))
+        title = f"{sc.name}: {len(recs)} episodes"
+        if len(groups) > INSETS:
+            title += f" ({len(groups) - INSETS} more places of collisions or stops not zoomed)"
+        shown = [(im, f"{n}: {caption}") for n, (im, caption, _) in enumerate(insets, 1)]
+        image = with_legend(with_insets(frame, shown), entries, title)
         path = out / f"{sc.name if names.count(sc.name) == 1 else identity}.png"
         Image.fromarray(image).save(path)
         written.append(path)
