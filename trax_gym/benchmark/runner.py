@@ -750,8 +750,8 @@ def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
         groups = _failures(recs)
         insets = failure_insets(sc, groups, agents, view)
         if insets:
-            image = Image.fromarray(frame)
-            pen = ImageDraw.Draw(image)
+            canvas = Image.fromarray(frame)
+            pen = ImageDraw.Draw(canvas)
             for number, (_, _, centre) in enumerate(insets, 1):  # the inset's number at its place
                 col, row = renderer.to_pixels(np.asarray(centre))
                 label = str(number)
@@ -762,7 +762,7 @@ def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
                     outline=OUTLINE_RGB,
                 )
                 pen.text((col + 9, row - 22), label, fill=TEXT_RGB, font=_font())
-            frame = np.array(image)
+            frame = np.array(canvas)
             entries.append(("outline", (0, 0, 0), "chair at the end, in the insets (agent colour)"))
         title = f"{sc.name}: {len(recs)} episodes"
         if len(groups) > INSETS:
