@@ -278,3 +278,21 @@ def test_a_replay_plays_with_the_footprint_at_each_steps_pose(page):
         assert green(pixel(page, *inside)), (step, pixel(page, *inside))
         assert not green(pixel(page, *beside)), step
     assert page.problems == []
+
+
+def test_a_large_run_keeps_every_kth_trace_point_and_each_last(tmp_path, monkeypatch):
+    from trax_gym.benchmark import report
+
+    run = sample_run(tmp_path / "run")
+    header, records, _ = read_run(run / "episodes.jsonl")
+    points = sum(len(r.get("trace") or ()) for r in records)
+    monkeypatch.setattr(report, "MAX_POINTS", points // 3)
+    data = report.report_data(header, records, run)
+    assert data["stride"] == 4  # ceil(points / (points // 3))
+    for e, r in zip(data["episodes"], records):
+        if "trace" not in r:
+            continue
+        n = len(r["trace"])
+        assert e["step_of"][:3] == [0, 4, 8] and e["step_of"][-1] == n - 1
+        np.testing.assert_allclose(e["xy"][-2:], r["trace"][-1], atol=5e-4)  # where it ended
+        assert len(e["xy"]) == 2 * len(e["theta"]) == 2 * len(e["step_of"])

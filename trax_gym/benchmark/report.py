@@ -51,6 +51,10 @@ EPISODE_COLUMNS = [
 ]
 """Columns of the episode table: (header, record field, format: text, int or decimals)."""
 
+MAX_POINTS = 1_000_000
+"""Most trace points the page holds over all its episodes (about 15 MB): a larger run keeps every
+k-th point of each trace (and its last), with k the same for all, and says so."""
+
 _SORT_KEY = {"success_ci": "success_lo", "barn": "barn_score"}
 """Summary columns shown as text with an interval, sorted by this number of the row."""
 
@@ -159,8 +163,9 @@ def _profile_view(name: Any) -> dict[str, Any]:
     }
 
 
-def _episode(number: int, record: dict[str, Any]) -> dict[str, Any]:
-    """One record as the page keeps it: its table fields, trace and headings (flat, mm)."""
+def _episode(number: int, record: dict[str, Any], stride: int = 1) -> dict[str, Any]:
+    """One record as the page keeps it: its table fields, trace and headings (flat, mm), every
+    ``stride``-th point and the last."""
     from trax_gym.scenarios.scenario import obstacle_outline
     from trax_gym.sim.world import Obstacle
 
@@ -175,8 +180,10 @@ def _episode(number: int, record: dict[str, Any]) -> dict[str, Any]:
     trace = np.asarray(record.get("trace") or [], dtype=float).reshape(-1, 2)
     if len(trace):
         headings, derived = headings_of(record)
-        item["xy"] = trace.round(3).ravel().tolist()
-        item["theta"] = np.round(headings, 3).tolist()
+        keep = np.unique(np.r_[np.arange(0, len(trace), stride), len(trace) - 1])
+        item["xy"] = trace[keep].round(3).ravel().tolist()
+        item["theta"] = np.round(np.asarray(headings)[keep], 3).tolist()
+        item["step_of"] = keep.tolist() if stride > 1 else None
         item["derived_headings"] = derived
         outlines = []
         for fields in record.get("obstacles") or ():
@@ -242,6 +249,8 @@ def report_data(
             item["picture"] = _png_uri(picture)
         scenario_items.append(item)
     ladder = out / "ladder.png"
+    points = sum(len(r.get("trace") or ()) for r in records)
+    stride = max(1, math.ceil(points / MAX_POINTS))
     return {
         "title": f"trax-gym benchmark: {out.resolve().name}",
         "command": header.get("command", ""),
@@ -251,7 +260,8 @@ def report_data(
         "summary_columns": [label for label, _, _ in _COLUMNS],
         "summary": summary,
         "episode_columns": [[label, key, kind] for label, key, kind in EPISODE_COLUMNS],
-        "episodes": [_episode(n, r) for n, r in enumerate(records)],
+        "episodes": [_episode(n, r, stride) for n, r in enumerate(records)],
+        "stride": stride,
         "scenarios": scenario_items,
         "ladder": _png_uri(ladder) if ladder.is_file() else None,
     }
