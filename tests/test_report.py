@@ -189,9 +189,12 @@ def cells(page, table: str, column: int) -> list[str]:
     )
 
 
-def test_the_page_loads_without_console_errors(page):
+def test_the_page_loads_without_console_errors(page, report_file):
     assert page.title().startswith("trax-gym benchmark")
     assert len(cells(page, "episodes", 0)) == 7
+    _, records, _ = read_run(report_file.parent / "episodes.jsonl")
+    seeds = [str(r["seed"]) if "seed" in r else "–" for r in records]
+    assert cells(page, "episodes", 10) == seeds  # 63-bit seeds exact, not rounded to a double
     assert len(cells(page, "summary", 0)) == 4
     assert page.problems == []
 

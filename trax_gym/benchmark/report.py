@@ -47,9 +47,10 @@ EPISODE_COLUMNS = [
     ("BARN score", "barn_score", "3"),
     ("min clearance [m]", "min_clearance", "3"),
     ("max Δl [m]", "max_cross_track", "2"),
-    ("seed", "seed", "int"),
+    ("seed", "seed", "id"),
 ]
-"""Columns of the episode table: (header, record field, format: text, int or decimals)."""
+"""Columns of the episode table: (header, record field, format: text, int, decimals, or id: a
+whole number kept exact as text, as a 63-bit seed is beyond a JavaScript number)."""
 
 MAX_POINTS = 1_000_000
 """Most trace points the page holds over all its episodes (about 15 MB): a larger run keeps every
@@ -172,7 +173,10 @@ def _episode(number: int, record: dict[str, Any], stride: int = 1) -> dict[str, 
     item: dict[str, Any] = {"id": number}
     for _, field, kind in EPISODE_COLUMNS:
         value = record.get(field)
-        item[field] = value if kind == "text" or value is None else _number(value)
+        if kind == "id":
+            item[field] = None if value is None else str(value)
+        else:
+            item[field] = value if kind == "text" or value is None else _number(value)
     item["scenario_id"] = record["scenario_id"]
     if record["outcome"] == "error":
         lines = [ln for ln in str(record.get("error", "")).strip().splitlines() if ln.strip()]
