@@ -272,3 +272,17 @@ def test_a_map_with_origin_yaw_pi_is_drawn_north_up_in_the_world_frame():
     for world in [(1.0, 1.2), (1.5, 1.0), (2.6, 1.95), (0.05, 1.9), (2.7, 0.3)]:
         want = OCCUPIED_RGB if turned.is_occupied(np.array(world)) else FREE_RGB
         assert pixel(b, r, world) == want, world
+
+
+@pytest.mark.parametrize("quarter", [0, 1, 2, 3])
+def test_right_angle_yaws_draw_as_the_general_rotation_does(quarter):
+    """The turned-and-scaled cell image (yaw k·90°) equals looking each pixel up through the
+    origin pose (what any other yaw does), pixel for pixel."""
+    occ = np.random.default_rng(quarter).random((37, 53)) < 0.3
+    yaw = quarter * math.pi / 2
+    exact = GridMap.from_occupancy(occ, 0.05, origin=(1.0, 2.0, yaw))
+    nudged = GridMap.from_occupancy(occ, 0.05, origin=(1.0, 2.0, yaw + 2e-9))  # general path
+    a = Renderer(exact, pixels_per_metre=40).draw(SceneView(exact))
+    b = Renderer(nudged, pixels_per_metre=40).draw(SceneView(nudged))
+    assert a.shape == b.shape == ((106, 74, 3) if quarter % 2 else (74, 106, 3))
+    np.testing.assert_array_equal(a, b)

@@ -179,13 +179,19 @@ class Renderer:
 
     def _rasterise_grid(self) -> Image.Image:
         """The grid as an image at the render scale: each pixel the colour of the cell under
-        its centre (nearest), found through the map's origin pose; off the map, unknown."""
+        its centre (nearest), found through the map's origin pose; off the map, unknown. For a
+        yaw of a multiple of 90° (0 included) the cell image is turned and scaled instead."""
         cells = self.grid.cells
         colours = np.empty((3, 3), dtype=np.uint8)  # by code: FREE, OCCUPIED, anything else
         colours[:] = FREE_RGB, OCCUPIED_RGB, UNKNOWN_RGB
         code = np.full(cells.shape, 2, dtype=np.int8)
         code[cells == FREE] = 0
         code[cells == OCCUPIED] = 1
+        quarter = self.grid.origin[2] / (math.pi / 2)
+        if abs(quarter - round(quarter)) < 1e-9:  # a right-angle yaw: turn the cells, then scale
+            small = np.rot90(colours[code[::-1]], round(quarter) % 4)  # row 0 (bottom) down
+            image = Image.fromarray(np.ascontiguousarray(small))
+            return image.resize((self.width, self.height), Image.Resampling.NEAREST)
         ppm = self.pixels_per_metre
         xs = self.corner[0] + (np.arange(self.width) + 0.5) / ppm
         ys = self.corner[1] + (self.height - np.arange(self.height) - 0.5) / ppm
