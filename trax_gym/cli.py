@@ -5,7 +5,8 @@
     trax-gym calibration-drives --profile P --out DIR [--seed N]
     trax-gym calibrate LOG... --profile P --out calibrated.yaml [--plots DIR]
     trax-gym identify LOG... --profile P --out identified.yaml [--plots DIR]
-    trax-gym benchmark [--suite default|thesis|ladder|buildings|real|all] [--scenario NAME|FILE|DIR ...]
+    trax-gym benchmark [--suite default|thesis|ladder|buildings|real|all]
+                       [--scenario NAME|FILE|DIR ...]
                        [--agents a,b|policy:DIR] [--seeds 3] [--workers 2] [--out DIR]
                        [--resume] [--reference-speed M/S]
     trax-gym report RUN_DIR

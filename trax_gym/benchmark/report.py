@@ -6,7 +6,8 @@ as ``data:`` URIs, the run's records as JSON in the page). It shows:
 - the summary (:func:`trax_gym.benchmark.runner.summarise`, the cells of ``summary.md``) and one
   row per episode, both sortable by any column (click its header, again to reverse);
 - a filter by agent, scenario and outcome that narrows both tables and the pictures;
-- each scenario's picture (``<scenario>.png``) and ``ladder.png`` where the run has them;
+- each scenario's picture (``<scenario>.png``), ``ladder.png`` and ``difficulty.png`` where the
+  run has them;
 - a replay of any episode on a ``<canvas>``: its true trace drawn over the map step by step, with
   the chair's footprint (the profile's rectangle, :attr:`Geometry.corners`) at each step's true
   pose, a play/pause button, a slider and the step and time. Records of older runs without
@@ -55,6 +56,9 @@ whole number kept exact as text, as a 63-bit seed is beyond a JavaScript number)
 MAX_POINTS = 1_000_000
 """Most trace points the page holds over all its episodes (about 15 MB): a larger run keeps every
 k-th point of each trace (and its last), with k the same for all, and says so."""
+
+RUN_PICTURES = [("ladder", "difficulty ladder"), ("difficulty", "success against difficulty")]
+"""The run's pictures beside the scenarios' (file stem, caption), shown where the run has them."""
 
 _SORT_KEY = {"success_ci": "success_lo", "barn": "barn_score"}
 """Summary columns shown as text with an interval, sorted by this number of the row."""
@@ -252,7 +256,7 @@ def report_data(
         if picture.is_file():
             item["picture"] = _png_uri(picture)
         scenario_items.append(item)
-    ladder = out / "ladder.png"
+    extra = [(out / f"{name}.png", caption) for name, caption in RUN_PICTURES]
     points = sum(len(r.get("trace") or ()) for r in records)
     stride = max(1, math.ceil(points / MAX_POINTS))
     return {
@@ -267,7 +271,7 @@ def report_data(
         "episodes": [_episode(n, r, stride) for n, r in enumerate(records)],
         "stride": stride,
         "scenarios": scenario_items,
-        "ladder": _png_uri(ladder) if ladder.is_file() else None,
+        "run_pictures": [[_png_uri(p), c] for p, c in extra if p.is_file()],
     }
 
 
@@ -277,17 +281,6 @@ def render_page(data: dict[str, Any]) -> str:
     text = text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
     page = TEMPLATE.read_text(encoding="utf-8")
     return page.replace("/*TITLE*/", html.escape(data["title"])).replace("/*DATA*/", text)
-
-
-def read_header(path: Path) -> dict[str, Any] | None:
-    """The header (first line) of an ``episodes.jsonl``, or None if it has none."""
-    try:
-        with Path(path).open("rb") as f:
-            first = f.readline()
-        item = json.loads(first)
-    except (OSError, ValueError):
-        return None
-    return item if isinstance(item, dict) else None
 
 
 def write_report(
