@@ -16,12 +16,15 @@ A run writes into its output folder:
   with 95% bootstrap intervals, time to goal, path length, RMS and largest cross-track error to
   the global path, RMS rate of u2; the least clearance; compute time per step (median and 95th
   percentile). Every metric is a function in :mod:`trax_gym.benchmark.metrics`;
-- ``<scenario>.png`` — the map with every episode's true trace per agent, the unmapped obstacles,
-  collisions (red x) and stops (magenta) marked, a legend below; ``ladder.png`` when the run has
-  ladder levels; ``difficulty.png`` (success against each difficulty metric,
-  :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's metrics;
+- ``<scenario>.png`` — the map (north up, in the world frame) with every episode's true trace per
+  agent, the unmapped obstacles, collisions (red x) and stops (magenta) marked, a legend below;
+  ``ladder.png`` when the run has ladder levels; ``difficulty.png`` (success against each
+  difficulty metric, :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's
+  metrics;
 - ``tables.md`` — learned policies on seen and unseen worlds, and agents with and without the
-  shield (:mod:`trax_gym.benchmark.tables`), when the run has either.
+  shield (:mod:`trax_gym.benchmark.tables`), when the run has either;
+- ``report.html`` — all of it to browse offline: sortable, filterable tables, the pictures and a
+  replay of each episode (:mod:`trax_gym.benchmark.report`; ``trax-gym report DIR`` rewrites it).
 
 The exit status of :func:`main` is 0 when every episode ran, 1 when any errored, 2 for bad
 arguments or output paths (:class:`RunError`, one line, before anything is written), 130 on
@@ -344,6 +347,7 @@ def _header(
             "reference_speed",
             "barn_score",
             "trace",
+            "headings",
             "obstacles",
             "wall_s",
         ],
@@ -550,6 +554,12 @@ def run(
     for stale in out.glob("*.png"):  # pictures of an earlier, partial state of this run
         if stale not in keep:
             stale.unlink()
+    from trax_gym.benchmark.report import write_report
+
+    try:
+        write_report(out, records, header, {i: sc for i, (_, sc) in loaded.items()})
+    except OSError as exc:
+        raise RunError(f"{out}: cannot write the report ({exc.strerror or exc})") from None
     return records
 
 
@@ -630,23 +640,29 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     rule = "|" + "|".join("---" if i < 2 else "---:" for i in range(len(_COLUMNS))) + "|"
     lines = [head, rule]
     for row in rows:
-        row = {
-            **row,
-            "success_ci": f"[{row['success_lo']:.0%}, {row['success_hi']:.0%}]",
-            "barn": f"{row['barn_score']:.3f} [{row['barn_lo']:.3f}, {row['barn_hi']:.3f}]",
-        }
-        cells = []
-        for _, key, fmt in _COLUMNS:
-            v = row[key]
-            if isinstance(v, float) and math.isnan(v):
-                cells.append("–")
-            elif key in _WITH_CI:  # an IQM with its interval
-                lo, hi = (fmt.format(row[f"{key}_{end}"]) for end in ("lo", "hi"))
-                cells.append(f"{fmt.format(v)} [{lo}, {hi}]")
-            else:
-                cells.append(fmt.format(v))
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(summary_cells(row)) + " |")
     return "\n".join(lines)
+
+
+def summary_cells(row: dict[str, Any]) -> list[str]:
+    """The cells of one summary row as text, in the order of the summary's columns (an IQM
+    with its interval, "–" where there is no value); summary.md and report.html show these."""
+    row = {
+        **row,
+        "success_ci": f"[{row['success_lo']:.0%}, {row['success_hi']:.0%}]",
+        "barn": f"{row['barn_score']:.3f} [{row['barn_lo']:.3f}, {row['barn_hi']:.3f}]",
+    }
+    cells = []
+    for _, key, fmt in _COLUMNS:
+        v = row[key]
+        if isinstance(v, float) and math.isnan(v):
+            cells.append("–")
+        elif key in _WITH_CI:  # an IQM with its interval
+            lo, hi = (fmt.format(row[f"{key}_{end}"]) for end in ("lo", "hi"))
+            cells.append(f"{fmt.format(v)} [{lo}, {hi}]")
+        else:
+            cells.append(fmt.format(v))
+    return cells
 
 
 def csv(rows: list[dict[str, Any]]) -> str:
@@ -662,25 +678,99 @@ PICTURE_PPM = 20.0
 
 
 def picture_ppm(grid) -> float:
-    """Scale of a scenario picture [px/m]: the longer side 900 px, but never under
-    :data:`PICTURE_PPM` (a 70 m floor is 1400 px wide)."""
-    return max(PICTURE_PPM, 900.0 / max(grid.size))
+    """Scale of a scenario picture [px/m]: the longer side of the map's world box 900 px, but
+    never under :data:`PICTURE_PPM` (a 70 m floor is 1400 px wide)."""
+    from trax_gym.render import world_bounds
+
+    x0, y0, x1, y1 = world_bounds(grid)
+    return max(PICTURE_PPM, 900.0 / max(x1 - x0, y1 - y0))
+
+
+INSET_SIZE = 5.0
+"""Side of a zoomed inset around a collision or a stop [m]."""
+INSET_PPM = 60.0
+"""Scale of a zoomed inset [px/m] (a 5 m square is 300 px)."""
+INSETS = 6
+"""Most zoomed insets per picture; failures within a quarter inset of one another share one."""
+
+
+def _failures(recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The collisions and stops of ``recs`` grouped by place: one group per inset, in record
+    order, each {"centre", "ends": [(record, x, y, θ)]} (θ the heading at the end)."""
+    from trax_gym.benchmark.report import headings_of
+
+    groups: list[dict[str, Any]] = []
+    for r in recs:
+        if r["outcome"] not in ("collision", "stopped"):
+            continue
+        x, y = (float(v) for v in r["trace"][-1])
+        theta = headings_of(r)[0][-1]
+        for g in groups:
+            if math.hypot(x - g["centre"][0], y - g["centre"][1]) < INSET_SIZE / 4:
+                g["ends"].append((r, x, y, theta))
+                break
+        else:
+            groups.append({"centre": (x, y), "ends": [(r, x, y, theta)]})
+    return groups
+
+
+def failure_insets(sc, groups: list[dict[str, Any]], agents: list[str], view) -> list:
+    """Zoomed insets of the first :data:`INSETS` places in ``groups`` (:func:`_failures`):
+    (image, caption, centre) each, the scenario's :class:`SceneView` ``view`` drawn on the
+    :data:`INSET_SIZE` m square of the map around the place at :data:`INSET_PPM`, with the
+    chair's footprint (the profile's rectangle) outlined in the agent's colour at the pose
+    where each of its episodes ended."""
+    import dataclasses
+
+    from trax_gym.render import Renderer, crop
+
+    corners = sc.profile.geometry.corners
+    insets = []
+    for g in groups[:INSETS]:
+        part = crop(sc.grid, g["centre"], INSET_SIZE)
+        if part is None:  # the place is off the map
+            continue
+        chairs = []
+        for r, x, y, theta in g["ends"]:
+            c, s = math.cos(theta), math.sin(theta)
+            body = np.column_stack(
+                (
+                    x + c * corners[:, 0] - s * corners[:, 1],
+                    y + s * corners[:, 0] + c * corners[:, 1],
+                )
+            )
+            chairs.append((body, agent_colour(agents, r["agent"])))
+        zoom = dataclasses.replace(view, grid=part, outlines=(*view.outlines, *chairs))
+        caption = ", ".join(
+            f"{'collision' if r['outcome'] == 'collision' else 'stop'} {r['agent']} #{r['index']}"
+            for r, *_ in g["ends"]
+        )
+        insets.append((Renderer(part, pixels_per_metre=INSET_PPM).draw(zoom), caption, g["centre"]))
+    return insets
 
 
 def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
-    """One picture per scenario: every episode's trace by agent; collisions and stops marked;
-    the scenario's fixed unmapped obstacles filled, those drawn at each reset outlined in the
-    episode's agent colour; a legend below the map. ``scenarios`` as :func:`load_scenarios`
-    gives them; a picture is ``<name>.png``, or ``<identity>.png`` where two scenarios of the
-    run share a name. Returns the files written."""
-    from PIL import Image
+    """One picture per scenario, north up in the world frame at :func:`picture_ppm`: every
+    episode's trace by agent; collisions and stops marked; the scenario's fixed unmapped
+    obstacles filled, those drawn at each reset outlined in the episode's agent colour; below
+    the map, numbered zoomed insets (:data:`INSET_SIZE` m at :data:`INSET_PPM` px/m) around
+    the collisions and stops with the chair's footprint where each episode ended, then the
+    legend. ``scenarios`` as :func:`load_scenarios` gives them; a picture is ``<name>.png``,
+    or ``<identity>.png`` where two scenarios of the run share a name. Returns the files
+    written."""
+    from PIL import Image, ImageDraw
 
     from trax_gym.render import (
         CHECKPOINT_RGB,
+        LABEL_BOX_RGB,
         OBSTACLE_RGB,
+        OUTLINE_RGB,
         PATH_RGB,
+        TEXT_RGB,
         Renderer,
         SceneView,
+        _font,
+        with_insets,
         with_legend,
     )
     from trax_gym.scenarios.scenario import obstacle_outline
@@ -714,16 +804,40 @@ def draw(records, scenarios: dict[str, Any], agents, out: Path) -> list[Path]:
         if outlines:
             entries.append(("outline", (0, 0, 0), "drawn at reset (agent colour)"))
         entries += [("collision", (0, 0, 0), "collision"), ("stop", (0, 0, 0), "stopped")]
+        markers.sort(key=lambda m: m[2] == "collision")  # a thin x over a square, not under
+        obstacles = tuple(obstacle_outline(ob, n=24) for ob in sc.obstacles)
         view = SceneView(
             grid=sc.grid,
             path=sc.path,
-            obstacles=tuple(obstacle_outline(ob, n=24) for ob in sc.obstacles),
+            obstacles=obstacles,
             outlines=tuple(outlines),
             traces=tuple(traces),
             markers=tuple(markers),
         )
-        frame = Renderer(sc.grid, pixels_per_metre=picture_ppm(sc.grid)).draw(view)
-        image = with_legend(frame, entries, f"{sc.name}: {len(recs)} episodes")
+        renderer = Renderer(sc.grid, pixels_per_metre=picture_ppm(sc.grid))
+        frame = renderer.draw(view)
+        groups = _failures(recs)
+        insets = failure_insets(sc, groups, agents, view)
+        if insets:
+            canvas = Image.fromarray(frame)
+            pen = ImageDraw.Draw(canvas)
+            for number, (_, _, centre) in enumerate(insets, 1):  # the inset's number at its place
+                col, row = renderer.to_pixels(np.asarray(centre))
+                label = str(number)
+                box = pen.textbbox((col + 9, row - 22), label, font=_font())
+                pen.rectangle(
+                    (box[0] - 2, box[1] - 1, box[2] + 2, box[3] + 1),
+                    fill=LABEL_BOX_RGB,
+                    outline=OUTLINE_RGB,
+                )
+                pen.text((col + 9, row - 22), label, fill=TEXT_RGB, font=_font())
+            frame = np.array(canvas)
+            entries.append(("outline", (0, 0, 0), "chair at the end, in the insets (agent colour)"))
+        title = f"{sc.name}: {len(recs)} episodes"
+        if len(groups) > INSETS:
+            title += f" ({len(groups) - INSETS} more places of collisions or stops not zoomed)"
+        shown = [(im, f"{n}: {caption}") for n, (im, caption, _) in enumerate(insets, 1)]
+        image = with_legend(with_insets(frame, shown), entries, title)
         path = out / f"{sc.name if names.count(sc.name) == 1 else identity}.png"
         Image.fromarray(image).save(path)
         written.append(path)
@@ -909,8 +1023,8 @@ def _main(args) -> int:
     print(markdown(summarise(records)))
     print(
         f"\n{len(records)} episodes in {time.perf_counter() - started:.0f} s; wrote "
-        f"{out / 'episodes.jsonl'}, {out / 'summary.md'}, {out / 'summary.csv'} and one "
-        f"picture per scenario in {out}/"
+        f"{out / 'episodes.jsonl'}, {out / 'summary.md'}, {out / 'summary.csv'}, one "
+        f"picture per scenario in {out}/ and {out / 'report.html'} to browse them"
     )
     error = first_error(records)
     if error:
