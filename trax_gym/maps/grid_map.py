@@ -280,6 +280,8 @@ class GridMap:
         bilinear interpolation between cell centres crosses zero on the face itself — where the
         laser's returns lie. The field that scan matching descends (:mod:`trax_gym.localization`).
         """
+        from scipy import ndimage
+
         free = np.pad(~self.occupied, 1, constant_values=False)
         outside = ndimage.distance_transform_edt(free)[1:-1, 1:-1]
         inside = ndimage.distance_transform_edt(~free)[1:-1, 1:-1]
