@@ -8,7 +8,8 @@ one per CPU: each actor is one long-lived worker process, so the worlds it has b
 scenario cache (:func:`trax_gym.envs.trax_env.resolve_scenario`) for the next episode of the same
 scenario, as a process-pool worker's do. Each actor keeps two calls queued, so it never waits for
 the driver between episodes. Results come back to the driver in the order they finish, and the
-driver writes them (the records file is only ever written by one process).
+driver writes them (the records file is only ever written by one process). Training runs, long
+and few, go one Ray task each (:func:`tasks`), as many at once as the cluster has CPUs for.
 
 The functions run are the ones the process pool runs (:func:`trax_gym.benchmark.runner._job`,
 :func:`trax_gym.rl.train.train`), imported by name in the workers: every node needs the same
