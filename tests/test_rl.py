@@ -103,8 +103,8 @@ def test_hyperparameters_merge_the_default_with_the_target_section(tmp_path):
     bad.write_text(yaml.safe_dump({"default": {"n_envz": 4}}))
     with pytest.raises(ConfigError, match=r"hp.yaml: field 'n_envz'.*did you mean 'n_envs'"):
         resolve_config("ppo", ["LTurn"], hyperparameters=bad)
-    with pytest.raises(ConfigError, match="'ladder' trains alone"):
-        TrainConfig(algo="ppo", target=("ladder", "LTurn"))
+    mixed = TrainConfig(algo="ppo", target=("ladder", "LTurn"))  # the curriculum and a mix
+    assert mixed.ladder and mixed.scenarios() == ["LTurn"] and mixed.key == "ladder+LTurn"
 
 
 def small_config(**over):

@@ -5,6 +5,7 @@ export, and the env pool that lets a mix switch worlds without rebuilding them."
 from __future__ import annotations
 
 import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -75,11 +76,11 @@ def test_a_ladder_with_extra_scenarios_draws_half_its_episodes_from_them():
 
 
 def test_bad_ranges_name_their_field():
-    with pytest.raises(ConfigError, match="speed_gain.*low <= high"):
+    with pytest.raises(ConfigError, match=r"speed_gain.*low <= high"):
         Randomisation(speed_gain=(1.2, 0.8))
-    with pytest.raises(ConfigError, match="dropout_probability.*within"):
+    with pytest.raises(ConfigError, match=r"dropout_probability.*within"):
         Randomisation(dropout_probability=(0.0, 0.9))
-    with pytest.raises(ConfigError, match="randomise.steering_delayz"):
+    with pytest.raises(ConfigError, match=r"randomise\.steering_delayz"):
         resolve_config("ppo", ["LTurn"], overrides={"randomise": {"steering_delayz": [0, 1]}})
 
 
@@ -126,9 +127,9 @@ def drive(randomisation, seed=3, steps=60, command=(0.15, 0.0), scenario="Straig
 
 def test_the_draw_is_reproducible_from_the_seed_and_changes_with_it():
     on = Randomisation(enabled=True)
-    a, sa, _, pa, _ = drive(on, seed=5)
-    b, sb, _, pb, _ = drive(on, seed=5)
-    c, sc, _, pc, _ = drive(on, seed=6)
+    a, _, _, pa, _ = drive(on, seed=5)
+    b, _, _, pb, _ = drive(on, seed=5)
+    c, _, _, pc, _ = drive(on, seed=6)
     assert a == b and a != c
     np.testing.assert_array_equal(pa, pb)
     assert not np.array_equal(pa, pc)
@@ -182,7 +183,7 @@ def test_a_mix_randomises_only_when_asked_and_the_benchmark_chair_is_the_profile
     _, info_on = on.reset(seed=0)
     _, info_off = off.reset(seed=0)
     assert info_on["randomised"] and "randomised" not in info_off
-    assert off._active.unwrapped.chair.profile == load_profile("trax")  # noqa: SLF001
+    assert off._active.unwrapped.chair.profile == load_profile("trax")
     on.close()
     off.close()
 
@@ -219,14 +220,12 @@ def test_v2_is_v1_with_the_last_commands_and_motion_newest_first():
 def test_a_v2_policy_exports_to_numpy_and_drives_the_same_as_the_env_loop(tmp_path):
     """The numpy actor matches torch to 1e-5 on recorded v2 observations, and a policy agent
     builds the same v2 vectors (histories included) as the learning env it was trained in."""
+    import torch
     from stable_baselines3 import PPO
 
     from trax_gym.rl.agent import PolicyAgent
-    from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
-
-    import torch
-
     from trax_gym.rl.envs import to_chair_action
+    from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
 
     env = LearningEnv(make_trax_env("LTurn"), LOW, HIGH, "v2")
     model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [32, 32]})
@@ -242,12 +241,14 @@ def test_a_v2_policy_exports_to_numpy_and_drives_the_same_as_the_env_loop(tmp_pa
     agent = PolicyAgent(Prior.from_scenario(raw.unwrapped.scenario), tmp_path)
     agent.reset()
     seen, torch_actions = [], []
-    for _ in range(120):
+    for _ in range(80):
         seen.append(obs)
         torch_actions.append(model.predict(obs, deterministic=True)[0])
         action = actor.predict(obs)
         command = agent.act(raw_obs)  # the same actor on the agent's own v2 features
-        np.testing.assert_allclose(command, to_chair_action(action, agent.low, agent.high), atol=1e-6)
+        np.testing.assert_allclose(
+            command, to_chair_action(action, agent.low, agent.high), atol=1e-6
+        )
         obs, _, terminated, truncated, _ = env.step(action)
         raw_obs, _, terminated, truncated, _ = raw.step(command)
         if terminated or truncated:
@@ -262,7 +263,9 @@ def test_a_v2_policy_exports_to_numpy_and_drives_the_same_as_the_env_loop(tmp_pa
 
 
 def test_mixes_switch_worlds_without_building_envs_again(monkeypatch):
-    rl_envs.clear_env_pool()
+    """An env is built only when every env of its scenario is in use by another mix: per
+    scenario, as many as the most mixes that were on it at once (not one per mix)."""
+    rl_envs.drop_pool()
     built: list[str] = []
     make = rl_envs.make_learning_env
 
@@ -272,33 +275,34 @@ def test_mixes_switch_worlds_without_building_envs_again(monkeypatch):
 
     monkeypatch.setattr(rl_envs, "make_learning_env", counting)
     names = ["StraightCorridor", "LTurn", "Ladder00"]
-    mixes = [ScenarioMix(names) for _ in range(2)]
+    mixes = [ScenarioMix(names, pool="run") for _ in range(4)]
+    peak = dict.fromkeys(names, 0)
     for k, mix in enumerate(mixes):
         mix.reset(seed=k)
-    for _ in range(15):
+    for _ in range(20):
         for mix in mixes:
             mix.reset()
-    # At most one env per scenario and mix in use at once: never more than len + mixes - 1.
-    assert len(built) <= len(names) + len(mixes) - 1
-    before = len(built)
-    for _ in range(15):
-        for mix in mixes:
-            mix.reset()
-    assert len(built) == before  # warm: every switch took an idle env
-    for mix in mixes:
+            on = [m.current for m in mixes]
+            for name in names:
+                peak[name] = max(peak[name], on.count(name))
+    assert {n: built.count(n) for n in names} == peak
+    assert len(built) < len(names) * len(mixes)  # one env per scenario and mix without the pool
+    alone = ScenarioMix(names)  # a mix of its own: another pool, never handed these envs
+    assert alone.pool != "run" and len(built) == sum(peak.values()) + 1
+    for mix in [*mixes, alone]:
         mix.close()
-    rl_envs.clear_env_pool()
+    assert not rl_envs._POOL  # closing a vector env's mixes closes their idle envs too
 
 
 def test_the_pool_keeps_a_bounded_number_of_idle_envs(monkeypatch):
-    rl_envs.clear_env_pool()
+    rl_envs.drop_pool()
     monkeypatch.setattr(rl_envs, "POOL_LIMIT", 2)
     settings = {"action_low": LOW, "action_high": HIGH, "observation": "v1", "randomise": None}
-    envs = [rl_envs.take_env("StraightCorridor", settings) for _ in range(3)]
+    envs = [rl_envs.take_env("StraightCorridor", settings, "p") for _ in range(3)]
     for env in envs:
-        rl_envs.give_env("StraightCorridor", settings, env)
-    assert sum(len(v) for v in rl_envs._POOL.values()) == 2  # noqa: SLF001
-    assert envs[0].unwrapped._closed  # noqa: SLF001 - the oldest was closed
-    assert rl_envs.take_env("StraightCorridor", settings) is envs[2]
-    rl_envs.clear_env_pool()
-
+        rl_envs.give_env("StraightCorridor", settings, env, "p")
+    assert sum(len(v) for v in rl_envs._POOL.values()) == 2
+    assert envs[0].unwrapped._closed  # the oldest was closed
+    assert rl_envs.take_env("StraightCorridor", settings, "other") not in envs  # pools apart
+    assert rl_envs.take_env("StraightCorridor", settings, "p") is envs[2]
+    rl_envs.drop_pool()

@@ -147,6 +147,9 @@ class SuccessCurve(BaseCallback):
         super().__init__()
         self.scenarios, self.every, self.path = list(scenarios), every, path
         self.settings, self.seed, self.time_limit = settings, seed, time_limit
+        from trax_gym.rl.envs import new_pool
+
+        self.pool = new_pool()
         self._next = 0
         self._started = 0.0
 
@@ -172,7 +175,7 @@ class SuccessCurve(BaseCallback):
 
         outcomes, returns = [], []
         for k, name in enumerate(self.scenarios):
-            env = take_env(name, self.settings)
+            env = take_env(name, self.settings, self.pool)
             obs, _ = env.reset(seed=self.seed + k)
             total, done, info = 0.0, False, {}
             steps = round(self.time_limit / env.unwrapped.dt)  # type: ignore[attr-defined]
@@ -182,7 +185,7 @@ class SuccessCurve(BaseCallback):
                 total += float(reward)
                 done = terminated or truncated
                 steps -= 1
-            give_env(name, self.settings, env)
+            give_env(name, self.settings, env, self.pool)
             outcomes.append(
                 "success"
                 if info.get("is_success")
@@ -202,14 +205,17 @@ class SuccessCurve(BaseCallback):
         }
         with self.path.open("a", encoding="utf-8") as fh:
             fh.write(
-                ",".join(
-                    str(int(row[f])) if f == "steps" else f"{row[f]:.4g}" for f in self.FIELDS
-                )
+                ",".join(str(int(row[f])) if f == "steps" else f"{row[f]:.4g}" for f in self.FIELDS)
                 + "\n"
             )
         for key in ("success", "collision", "timeout", "mean_return"):
             self.logger.record(f"curve/{key}", row[key])
         return row
+
+    def _on_training_end(self) -> None:
+        from trax_gym.rl.envs import drop_pool
+
+        drop_pool(self.pool)
 
 
 def training_callbacks(

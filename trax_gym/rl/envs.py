@@ -13,14 +13,17 @@ scenario mixes, and the difficulty ladder as a curriculum.
 Switching scenarios per episode costs no map building: a scenario (map, clearance and laser
 fields) is built once per process (``resolve_scenario``, the buildings' own cache), and the
 learning envs over it — each with its chair's pymunk world, about 0.1 s and 2 MB to build for a
-building floor — wait in one pool per process between episodes (:func:`take_env`,
-:func:`give_env`). A mix holds one env at a time, so the eight mixes of a training run share
-about one env per scenario, however many scenarios they draw from (``benchmarks/rl_world_switch.py``
-measures the reset cost).
+building floor — wait in a pool between episodes (:func:`take_env`, :func:`give_env`). A mix
+holds one env at a time, so the eight mixes of a training run, which share one pool, need about
+one env per scenario however many scenarios they draw from (``benchmarks/rl_world_switch.py``
+measures the reset cost). A pool belongs to one vector env (``pool``, a name): a reused pymunk
+space solves contacts differently from a new one, so two runs in one process must not hand envs
+to each other, or the same seed would no longer give the same run.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections import OrderedDict
 from collections.abc import Sequence
@@ -120,10 +123,16 @@ POOL_LIMIT = 400
 """Idle learning envs kept per process (the least recently returned go first): enough for one
 per world of the buildings train split and a few to spare, about 1 GB at most."""
 _POOL: OrderedDict[str, list[gym.Env]] = OrderedDict()
+_POOL_NAMES = itertools.count()
 
 
-def _pool_key(scenario: str, settings: dict[str, Any]) -> str:
-    return json.dumps([scenario, settings], sort_keys=True, default=str)
+def new_pool() -> str:
+    """A pool name not used before in this process."""
+    return f"pool-{next(_POOL_NAMES)}"
+
+
+def _pool_key(scenario: str, settings: dict[str, Any], pool: str) -> str:
+    return json.dumps([pool, scenario, settings], sort_keys=True, default=str)
 
 
 def make_learning_env(
@@ -144,18 +153,18 @@ def make_learning_env(
     return LearningEnv(env, action_low, action_high, observation)
 
 
-def take_env(scenario: str, settings: dict[str, Any]) -> LearningEnv:
+def take_env(scenario: str, settings: dict[str, Any], pool: str) -> LearningEnv:
     """An idle learning env on ``scenario`` with ``settings`` (:func:`make_learning_env`'s
-    keywords) from the pool, or a new one."""
-    idle = _POOL.get(_pool_key(scenario, settings))
+    keywords) from ``pool``, or a new one."""
+    idle = _POOL.get(_pool_key(scenario, settings, pool))
     if idle:
         return idle.pop()  # type: ignore[return-value]
     return make_learning_env(scenario, **settings)
 
 
-def give_env(scenario: str, settings: dict[str, Any], env: gym.Env) -> None:
-    """Return an env that :func:`take_env` gave out; the pool keeps at most ``POOL_LIMIT``."""
-    key = _pool_key(scenario, settings)
+def give_env(scenario: str, settings: dict[str, Any], env: gym.Env, pool: str) -> None:
+    """Return an env that :func:`take_env` gave out; the pools keep at most ``POOL_LIMIT``."""
+    key = _pool_key(scenario, settings, pool)
     _POOL.setdefault(key, []).append(env)
     _POOL.move_to_end(key)
     while sum(len(v) for v in _POOL.values()) > POOL_LIMIT:
@@ -165,11 +174,11 @@ def give_env(scenario: str, settings: dict[str, Any], env: gym.Env) -> None:
             del _POOL[oldest]
 
 
-def clear_env_pool() -> None:
-    """Close every idle env of the pool."""
-    while _POOL:
-        _, envs = _POOL.popitem()
-        for env in envs:
+def drop_pool(pool: str | None = None) -> None:
+    """Close the idle envs of ``pool`` (of every pool: None)."""
+    prefix = json.dumps([pool])[:-1] + "," if pool is not None else ""
+    for key in [k for k in _POOL if k.startswith(prefix)]:
+        for env in _POOL.pop(key):
             env.close()
 
 
@@ -177,7 +186,8 @@ class ScenarioMix(gym.Env):
     """One scenario per episode, drawn uniformly from ``scenarios`` (names or files).
 
     ``randomise``: the per-episode chair (:class:`~trax_gym.rl.randomise.Randomisation`'s fields);
-    off by default. The envs of the scenarios come from the process's pool (module docstring).
+    off by default. ``pool``: the name of the pool the envs of the scenarios come from, shared
+    by the mixes of one vector env (module docstring); by default the mix's own.
     """
 
     metadata = {"render_modes": []}  # noqa: RUF012
@@ -189,9 +199,11 @@ class ScenarioMix(gym.Env):
         action_high: Sequence[float] = DEFAULT_ACTION_HIGH,
         observation: str = "v1",
         randomise: dict[str, Any] | None = None,
+        pool: str | None = None,
     ):
         if not scenarios:
             raise ValueError("a scenario mix needs at least one scenario")
+        self.pool = pool or new_pool()
         self.scenarios = list(scenarios)
         self._kwargs: dict[str, Any] = {
             "action_low": tuple(action_low),
@@ -200,7 +212,7 @@ class ScenarioMix(gym.Env):
             "randomise": dict(randomise) if randomise else None,
         }
         self.current = self.scenarios[0]
-        self._active: LearningEnv | None = take_env(self.current, self._kwargs)
+        self._active: LearningEnv | None = take_env(self.current, self._kwargs, self.pool)
         self.observation_space = self._active.observation_space
         self.action_space = self._active.action_space
 
@@ -209,8 +221,8 @@ class ScenarioMix(gym.Env):
         if self._active is not None and self.current == name:
             return self._active
         if self._active is not None:
-            give_env(self.current, self._kwargs, self._active)
-        self._active = take_env(name, self._kwargs)
+            give_env(self.current, self._kwargs, self._active, self.pool)
+        self._active = take_env(name, self._kwargs, self.pool)
         self.current = name
         return self._active
 
@@ -235,10 +247,11 @@ class ScenarioMix(gym.Env):
         return obs, reward, terminated, truncated, info
 
     def close(self):
-        """Give the env in use back to the pool (another mix may reset it)."""
+        """Close the env in use and the idle envs of the pool (the vector env is done)."""
         if self._active is not None:
-            give_env(self.current, self._kwargs, self._active)
+            self._active.close()
             self._active = None
+        drop_pool(self.pool)
 
 
 class LadderCurriculum(ScenarioMix):

@@ -130,7 +130,7 @@ class LearningObservation:
         if self.version == "raw":
             return np.asarray(spaces.flatten(self._raw_space, obs), dtype=np.float32)
         seg = self.segment
-        out = np.empty(self.space.shape[0], dtype=np.float64)
+        out = np.empty(V2_SIZE if self.version == "v2" else V1_SIZE, dtype=np.float64)
         ranges = np.minimum(np.asarray(obs["laser"], dtype=np.float64), LASER_SCALE)
         out[:SECTORS] = np.minimum.reduceat(ranges, self._bounds) / LASER_SCALE
         v, kappa = (float(a) for a in obs["velocity"])

@@ -15,8 +15,9 @@ speed_gain            K           factor on the steady speed V(u1) = exp(A1 + A2
                                   identified on the documented unknown chair, V(0.15) came out
                                   16 % below the profile's. [0.85, 1.15]
 time_constant         T           the speed's first-order time constant τ [s] of the episode;
-                                  the profile draws it per drive in [0.4, 0.9], identification on
-                                  nine drives returned [0.18, 1.11] (docs/calibration.md). [0.2, 1.1]
+                                  the profile draws it per drive in [0.4, 0.9], identification
+                                  on nine drives returned [0.18, 1.11] (docs/calibration.md).
+                                  [0.2, 1.1]
 ramp_rate             ramp        the linear phase's acceleration [m/s²] (profile [0.6, 1.0],
                                   identified [0.57, 0.71]). [0.5, 1.1]
 lock_scale            tansig      factor on each side's tansig (4.5) (C1 and C4 scaled, C2, C3
@@ -254,4 +255,3 @@ class DomainRandomisation(gym.Wrapper, gym.utils.RecordConstructorArgs):
         laser = np.array(obs["laser"], copy=True)
         laser[self._rng.random(laser.shape[0]) < self._dropout] = self._max_range
         return {**obs, "laser": laser}
-

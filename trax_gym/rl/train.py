@@ -85,7 +85,7 @@ class TrainConfig:
     checkpoint_freq: int = 50_000
     torch_threads: int = 1
     curriculum: Curriculum = Curriculum()
-    randomise: Randomisation = Randomisation()
+    randomise: Randomisation = field(default_factory=Randomisation)
     """Domain randomisation of the training episodes (trax_gym.rl.randomise); off by default,
     and never in evaluation."""
     curve_scenarios: tuple[str, ...] = ()
@@ -242,7 +242,11 @@ class _Factory:
 def make_vec_env(config: TrainConfig, *, subprocess: bool = False, scenarios=None, n=None):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
+    from trax_gym.rl.envs import new_pool
+
     factory = make_env_factory(config, scenarios)
+    # The mixes of this vector env share one pool of envs (trax_gym.rl.envs).
+    factory = _Factory(factory.cls, {**factory.kwargs, "pool": new_pool()})
     n = n or config.n_envs
     vec_cls = SubprocVecEnv if subprocess and n > 1 else DummyVecEnv
     venv = VecMonitor(vec_cls([factory] * n), info_keywords=("is_success",))
