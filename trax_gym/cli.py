@@ -194,9 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument(
         "--suite",
         default="default",
-        choices=["default", "thesis", "ladder", "all"],
+        choices=["default", "thesis", "ladder", "buildings", "real", "all"],
         help="default: the eight thesis-style scenarios and ladder levels 0, 15, 30, 45, 55; "
-        "thesis: the eight; ladder: all 60 levels; all: both (default: default)",
+        "thesis: the eight; ladder: all 60 levels; buildings: the 50 test-split worlds; real: "
+        "the routes through real maps; all: thesis and ladder (default: default)",
     )
     bench.add_argument(
         "--scenario",
