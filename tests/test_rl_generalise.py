@@ -306,3 +306,32 @@ def test_the_pool_keeps_a_bounded_number_of_idle_envs(monkeypatch):
     assert rl_envs.take_env("StraightCorridor", settings, "other") not in envs  # pools apart
     assert rl_envs.take_env("StraightCorridor", settings, "p") is envs[2]
     rl_envs.drop_pool()
+
+
+def test_the_learning_curve_drives_its_worlds_every_curve_freq_steps(tmp_path):
+    """Rows at each multiple of curve_freq; a 5 s cap on a corridor the chair cannot cross in
+    5 s (top speed of the policy box about 0.9 m/s) leaves no success, only timeouts or crashes."""
+    from trax_gym.rl.train import train
+
+    kwargs = {"n_steps": 128, "batch_size": 64, "n_epochs": 1}
+    config = TrainConfig(
+        algo="ppo",
+        target=("StraightCorridor",),
+        n_envs=2,
+        total_timesteps=1024,
+        algo_kwargs=kwargs,
+        eval_freq=10**6,
+        eval_episodes=1,
+        curve_scenarios=("StraightCorridor", "LTurn"),
+        curve_freq=512,
+        curve_time_limit=5.0,
+    )
+    length = rl_envs.make_trax_env("StraightCorridor").unwrapped.scenario.path.length
+    assert length > 0.9 * 5.0 + 1.0
+    train(tmp_path / "run", config, progress=False)
+    lines = (tmp_path / "run" / "eval" / "curve.csv").read_text().splitlines()
+    assert lines[0].startswith("steps,success,collision,timeout")
+    rows = [[float(v) for v in line.split(",")] for line in lines[1:]]
+    assert [r[0] for r in rows] == [512, 1024]
+    for _, success, collision, timeout, *_ in rows:
+        assert success == 0 and collision + timeout == pytest.approx(1.0)
