@@ -34,7 +34,7 @@ from trax_gym.resources import data_dir
 from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE, algo_class
 from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
 from trax_gym.rl.randomise import Randomisation
-from trax_gym.rl.targets import BUILDINGS_TEST, BUILDINGS_TRAIN, LADDER, evenly, expand
+from trax_gym.rl.targets import BUILDINGS_TEST, BUILDINGS_TRAIN, LADDER, SETS, evenly, expand
 
 ALGOS = ("ppo", "sac")
 CURVE_WORLDS = 12
@@ -85,7 +85,7 @@ class TrainConfig:
     checkpoint_freq: int = 50_000
     torch_threads: int = 1
     curriculum: Curriculum = Curriculum()
-    randomise: Randomisation = Randomisation()
+    randomise: Randomisation = field(default_factory=Randomisation)
     """Domain randomisation of the training episodes (trax_gym.rl.randomise); off by default,
     and never in evaluation."""
     curve_scenarios: tuple[str, ...] = ()
@@ -241,12 +241,18 @@ class _Factory:
 
 def uses_vector_env(config: TrainConfig, *, subprocess: bool = False, scenarios=None) -> bool:
     """Whether the training envs are the one-process vector env (:mod:`trax_gym.rl.vec`): for a
-    single scenario (not a mix, not the ladder), unless one process per env is asked for."""
+    single scenario (not a mix, not the ladder or a set of worlds), without domain
+    randomisation, with an observation the adapter computes, unless one process per env is
+    asked for."""
+    from trax_gym.rl.vec import OBSERVATIONS
+
     return (
-        scenarios is None
+        config.observation in OBSERVATIONS
+        and scenarios is None
         and not subprocess
         and len(config.target) == 1
-        and (config.target != (LADDER,))
+        and config.target[0] not in (LADDER, *SETS)
+        and not config.randomise.enabled
     )
 
 
@@ -278,7 +284,11 @@ def make_vec_env(
             observation=config.observation,
         )
         return VecMonitor(inner, info_keywords=("is_success",))
+    from trax_gym.rl.envs import new_pool
+
     factory = make_env_factory(config, scenarios)
+    # The mixes of this vector env share one pool of envs (trax_gym.rl.envs).
+    factory = _Factory(factory.cls, {**factory.kwargs, "pool": new_pool()})
     vec_cls = SubprocVecEnv if subprocess and n > 1 else DummyVecEnv
     venv = VecMonitor(vec_cls([factory] * n), info_keywords=("is_success",))
     return venv
