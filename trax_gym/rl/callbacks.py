@@ -71,7 +71,9 @@ class Checkpoint(BaseCallback):
         return True
 
     def save(self) -> None:
-        n = self.num_timesteps
+        # The model's count, not the callback's copy: a Ctrl-C between the model's step and the
+        # callback's update would name the checkpoint a step behind the model it holds.
+        n = int(self.model.num_timesteps)
         base = self.folder / f"step_{n}"
         if self.replay:
             tmp = base.with_suffix(".tmp.pkl")
