@@ -986,12 +986,19 @@ def _exit_interrupted(line: str) -> None:
     The records file is closed and the workers are killed by then; what is left is the
     interpreter's own shutdown, which with torch loaded (the policy agents) takes seconds on a
     busy machine, so it is skipped — all but multiprocessing's exit step, which releases the
-    pool's semaphores (else the resource tracker warns of leaked ones after the line).
+    pool's semaphores (else the resource tracker warns of leaked ones after the line) — and
+    then waits for the resource tracker to end, so that whatever it still has to say (a killed
+    worker's semaphore, on a loaded machine) comes before the line, not after it.
     """
+    import contextlib
     import os
-    from multiprocessing import util
+    from multiprocessing import resource_tracker, util
 
     util._exit_function()  # type: ignore[attr-defined]  # what a normal exit runs
+    stop = getattr(resource_tracker._resource_tracker, "_stop", None)
+    if stop is not None:  # the line and the exit matter more than the tracker's errors
+        with contextlib.suppress(Exception):
+            stop()  # closes its pipe: it cleans up, says what it must and exits
     print(line, file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
