@@ -108,7 +108,8 @@ def _range_arg(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected LOW:HIGH, got {text!r}") from None
 
 
-def _seeds_arg(text: str) -> range:
+def seed_range(text: str) -> range:
+    """``START:STOP`` (or one seed) as a range, for argparse (``--seeds``)."""
     lo, sep, hi = text.partition(":")
     try:
         a, b = (int(lo), int(hi)) if sep else (int(lo), int(lo) + 1)
@@ -155,7 +156,7 @@ def _generate(args: argparse.Namespace) -> int:
 def _add_generate_parser(sub) -> None:
     gen = sub.add_parser("generate", help="generate a world set (buildings) into a folder")
     gen.add_argument("kind", choices=["buildings"], help="what to generate")
-    gen.add_argument("--seeds", type=_seeds_arg, required=True, help="START:STOP seeds")
+    gen.add_argument("--seeds", type=seed_range, required=True, help="START:STOP seeds")
     gen.add_argument("--out", required=True, help="output folder")
     gen.add_argument("--workers", type=int, default=1, help="worker processes")
     for k in _KNOB_RANGES:

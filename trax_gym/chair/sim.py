@@ -91,14 +91,7 @@ class SimChair(Chair):
         self._give_back = weakref.finalize(self, self.world.give_back)
         self._give_back.atexit = False
         self.laser = Laser(grid, profile.laser)
-        self.controller = PermobilController(
-            profile.speed,
-            profile.steering,
-            profile.acceleration,
-            profile.speed_spread,
-            profile.turn_slowdown,
-            self._dt,
-        )
+        self.controller = controller_for(profile, self._dt)
         self._encoder_p = encoder_parameters(profile)
         self._v = np.empty(self._n_physics)
         self._phi = np.empty(self._n_physics)
@@ -119,14 +112,7 @@ class SimChair(Chair):
                 f"({self.profile.name!r}); build a new SimChair for another chassis"
             )
         self.profile = profile
-        self.controller = PermobilController(
-            profile.speed,
-            profile.steering,
-            profile.acceleration,
-            profile.speed_spread,
-            profile.turn_slowdown,
-            self._dt,
-        )
+        self.controller = controller_for(profile, self._dt)
         self._encoder_p = encoder_parameters(profile)
         self.laser = Laser(self.grid, profile.laser)  # the map's fields are cached per grid
         self._rng_drive = None  # not driveable until the next reset draws the new drive
@@ -279,3 +265,15 @@ def _pose(value, field: str) -> tuple[float, float, float]:
     if not all(map(math.isfinite, (x, y, th))):
         raise ConfigError("must be finite", field=field, value=list(value))
     return x, y, th
+
+
+def controller_for(profile: VehicleProfile, dt: float) -> PermobilController:
+    """The Permobil controller model of ``profile`` at control period ``dt`` [s]."""
+    return PermobilController(
+        profile.speed,
+        profile.steering,
+        profile.acceleration,
+        profile.speed_spread,
+        profile.turn_slowdown,
+        dt,
+    )

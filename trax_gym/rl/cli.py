@@ -74,14 +74,9 @@ def add_train_parser(sub) -> None:
 
 
 def _seed_range(text: str) -> range:
-    lo, sep, hi = text.partition(":")
-    try:
-        a, b = (int(lo), int(hi)) if sep else (int(lo), int(lo) + 1)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected START:STOP, got {text!r}") from None
-    if not 0 <= a < b:
-        raise argparse.ArgumentTypeError(f"expected 0 <= START < STOP, got {text!r}")
-    return range(a, b)
+    from trax_gym.cli import seed_range
+
+    return seed_range(text)
 
 
 def run_export(args: argparse.Namespace) -> int:

@@ -35,7 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from trax_gym.agents.base import Prior
-from trax_gym.rl.observation import LearningObservation
+from trax_gym.rl.observation import LearningObservation, check_action_box
 
 DEFAULT_ACTION_LOW = (0.0, -0.15)
 DEFAULT_ACTION_HIGH = (0.20, 0.15)
@@ -93,15 +93,7 @@ class LearningEnv(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.Wrapper.__init__(self, env)
         self.low = np.asarray(action_low, dtype=np.float64)
         self.high = np.asarray(action_high, dtype=np.float64)
-        inner = env.action_space
-        assert isinstance(inner, spaces.Box)
-        if not (np.all(self.low >= inner.low - 1e-9) and np.all(self.high <= inner.high + 1e-9)):
-            raise ValueError(
-                f"action box {self.low.tolist()}…{self.high.tolist()} must lie inside the env's "
-                f"{inner.low.tolist()}…{inner.high.tolist()}"
-            )
-        if not np.all(self.high > self.low):
-            raise ValueError("action_high must exceed action_low in both components")
+        check_action_box(self.low, self.high, env.action_space)
         prior = Prior.from_scenario(env.unwrapped.scenario)  # type: ignore[attr-defined]
         self.features = LearningObservation(prior, self.low, self.high, observation)
         self.observation_space = self.features.space

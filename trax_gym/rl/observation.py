@@ -72,6 +72,19 @@ MOTION_HISTORY = 4
 V2_SIZE = V1_SIZE + 2 * COMMAND_HISTORY + 2 * MOTION_HISTORY
 
 
+def check_action_box(low: np.ndarray, high: np.ndarray, inner: spaces.Space) -> None:
+    """Raise ValueError unless the learning action box [low, high] lies inside the env's action
+    space ``inner`` (a Box) and is not empty in either component."""
+    assert isinstance(inner, spaces.Box)
+    if not (np.all(low >= inner.low - 1e-9) and np.all(high <= inner.high + 1e-9)):
+        raise ValueError(
+            f"action box {low.tolist()}…{high.tolist()} must lie inside the env's "
+            f"{inner.low.tolist()}…{inner.high.tolist()}"
+        )
+    if not np.all(high > low):
+        raise ValueError("action_high must exceed action_low in both components")
+
+
 class LearningObservation:
     """The ``v1`` or ``v2`` feature vector (see the module docstring), from a TraxEnv observation.
 

@@ -38,6 +38,7 @@ from trax_gym.rl.observation import (
     REMAINING_SCALE,
     SECTORS,
     LearningObservation,
+    check_action_box,
 )
 
 
@@ -126,15 +127,7 @@ class SB3VecEnv(VecEnv):
         self.venv = venv
         self.low = np.asarray(action_low, dtype=np.float64)
         self.high = np.asarray(action_high, dtype=np.float64)
-        inner = venv.single_action_space
-        assert isinstance(inner, spaces.Box)
-        if not (np.all(self.low >= inner.low - 1e-9) and np.all(self.high <= inner.high + 1e-9)):
-            raise ValueError(
-                f"action box {self.low.tolist()}…{self.high.tolist()} must lie inside the env's "
-                f"{inner.low.tolist()}…{inner.high.tolist()}"
-            )
-        if not np.all(self.high > self.low):
-            raise ValueError("action_high must exceed action_low in both components")
+        check_action_box(self.low, self.high, venv.single_action_space)
         scenario = venv.scenario
         self.name = name or scenario.name
         if observation not in OBSERVATIONS:
