@@ -853,10 +853,15 @@ AGENT_COLOURS = [
     (0, 114, 178),
     (230, 159, 0),
     (240, 228, 66),
+    (128, 128, 128),
+    (136, 34, 85),
+    (17, 119, 51),
+    (68, 170, 153),
 ]
 """Agent colours: the Okabe–Ito palette (told apart with every common colour-vision
-deficiency): black, bluish green, sky blue, vermillion, reddish purple, blue, orange, yellow."""
-AGENT_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*"]
+deficiency): black, bluish green, sky blue, vermillion, reddish purple, blue, orange, yellow;
+then, for runs of more than eight agents, grey and three of Paul Tol's (wine, green, teal)."""
+AGENT_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "h", "<", ">", "p"]
 """Matplotlib markers per agent in ``ladder.png``, so agents with equal rates stay apart."""
 
 
