@@ -19,7 +19,8 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
-	$(BIN)/pytest
+	$(BIN)/pytest -m "not realtime"
+	$(BIN)/pytest -m realtime -n 0  # alone: a 10 Hz loop and its watchdog must not share the cores
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info

@@ -23,7 +23,7 @@ player_server = pytest.importorskip("trax_gym.hardware.player.server")
 PlayerError = player_client.PlayerError
 PlayerServer = player_server.PlayerServer
 
-pytestmark = pytest.mark.usefixtures(no_leaked_threads.__name__)
+pytestmark = [pytest.mark.usefixtures(no_leaked_threads.__name__), pytest.mark.realtime]
 SCENARIO = "DoorToCorridor"
 FAST = {"sleep": lambda dt: None, "timeout": 10.0}
 """Lockstep as fast as the agent goes: the real clock (PlayerChair stamps its data with

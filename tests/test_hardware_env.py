@@ -17,7 +17,7 @@ from trax_gym.hardware.cli import drive
 from trax_gym.hardware.env import ENV_ID, HardwareEnv, check_encoding, make_hardware_env
 from trax_gym.hardware.safety import SafetyLimits, SafetyStop
 
-pytestmark = pytest.mark.usefixtures(no_leaked_threads.__name__)
+pytestmark = [pytest.mark.usefixtures(no_leaked_threads.__name__), pytest.mark.realtime]
 SCENARIO = "DoorToCorridor"
 
 

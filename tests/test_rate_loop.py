@@ -10,7 +10,7 @@ from hardware_doubles import FakeActuator, FakeClock, no_leaked_threads
 
 from trax_gym.hardware.loop import PacedChair, RateLoop
 
-pytestmark = pytest.mark.usefixtures(no_leaked_threads.__name__)
+pytestmark = [pytest.mark.usefixtures(no_leaked_threads.__name__), pytest.mark.realtime]
 
 
 def test_deadlines_are_absolute_no_drift_whatever_the_work():

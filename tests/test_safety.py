@@ -15,7 +15,7 @@ from trax_gym.chair.base import SensorFrame
 from trax_gym.hardware.safety import Heartbeat, SafeChair, SafetyLimits, SafetyStop
 from trax_gym.hardware.stop import StopSettings, hold_neutral
 
-pytestmark = pytest.mark.usefixtures(no_leaked_threads.__name__)
+pytestmark = [pytest.mark.usefixtures(no_leaked_threads.__name__), pytest.mark.realtime]
 NO_SLEW = {"u1_slew_rate": math.inf, "u2_slew_rate": math.inf}
 
 
