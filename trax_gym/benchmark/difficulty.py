@@ -12,7 +12,6 @@ outcomes are in the summary). Like the ladder's plot, each agent keeps its colou
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -96,19 +95,13 @@ def plot_difficulty(
     by_world = world_metrics(loaded)
     if len(by_world) < MIN_WORLDS:
         return None
-    try:
-        import matplotlib
+    from trax_gym.benchmark.runner import save_plot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("(difficulty plot skipped: matplotlib is not installed)", file=sys.stderr)
-        return None
-    fig = difficulty_figure(records, by_world, agents, bins)
-    path = out / "difficulty.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_plot(
+        out / "difficulty.png",
+        "difficulty plot",
+        lambda: difficulty_figure(records, by_world, agents, bins),
+    )
 
 
 def difficulty_figure(records, by_world, agents=None, bins: int = 5):

@@ -1068,16 +1068,21 @@ def plot_ladder(
             )
     if sum(len(v) for v in points.values()) < 2 * max(len(points), 1):
         return None
+    return save_plot(out / "ladder.png", "ladder plot", lambda: ladder_figure(points, agents))
+
+
+def save_plot(path: Path, what: str, build) -> Path | None:
+    """Write the matplotlib figure ``build()`` makes to ``path`` (PNG, 100 dpi) and return the
+    path; without matplotlib say that ``what`` was skipped and return None."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        print("(ladder plot skipped: matplotlib is not installed)", file=sys.stderr)
+        print(f"({what} skipped: matplotlib is not installed)", file=sys.stderr)
         return None
-    fig = ladder_figure(points, agents)
-    path = out / "ladder.png"
+    fig = build()
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
