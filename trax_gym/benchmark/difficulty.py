@@ -108,7 +108,7 @@ def difficulty_figure(records, by_world, agents=None, bins: int = 5):
     """The matplotlib figure of :func:`plot_difficulty`."""
     import matplotlib.pyplot as plt
 
-    from trax_gym.benchmark.runner import AGENT_MARKERS, agent_colour
+    from trax_gym.benchmark.runner import plot_agent_line
 
     present = sorted({r["agent"] for r in records if r["scenario_id"] in by_world})
     order = list(agents) if agents else present
@@ -120,19 +120,10 @@ def difficulty_figure(records, by_world, agents=None, bins: int = 5):
         values = [p[0] for pts in series.values() for p in pts]
         span = (max(values) - min(values)) if values else 1.0
         step = 0.01 * (span or 1.0)  # sideways offset between agents
-        for k, agent in enumerate(drawn):
-            if agent not in series:
-                continue
-            arr = np.array(series[agent])
-            ax.plot(
-                arr[:, 0] + (k - (len(drawn) - 1) / 2) * step,
-                arr[:, 1],
-                marker=AGENT_MARKERS[order.index(agent) % len(AGENT_MARKERS)],
-                linestyle="-",
-                color=np.array(agent_colour(order, agent)) / 255,
-                markerfacecolor="none" if k % 2 else None,
-                label=agent,
-            )
+        for agent in drawn:
+            if agent in series:
+                arr = np.array(series[agent])
+                plot_agent_line(ax, order, drawn, agent, arr[:, 0], arr[:, 1], step)
         ax.set_xlabel(label)
         if easier_high:
             ax.invert_xaxis()

@@ -1071,6 +1071,22 @@ def plot_ladder(
     return save_plot(out / "ladder.png", "ladder plot", lambda: ladder_figure(points, agents))
 
 
+def plot_agent_line(ax, order: list[str], drawn: list[str], agent: str, x, y, step: float) -> None:
+    """One agent's success line on a matplotlib axis: its colour and marker by its place in
+    ``order``, hollow markers on every other drawn agent, and shifted sideways by ``step``
+    times its place among the ``drawn`` agents (centred), so equal rates do not hide."""
+    k = drawn.index(agent)
+    ax.plot(
+        np.asarray(x) + (k - (len(drawn) - 1) / 2) * step,
+        y,
+        marker=AGENT_MARKERS[order.index(agent) % len(AGENT_MARKERS)],
+        linestyle="-",
+        color=np.array(agent_colour(order, agent)) / 255,
+        markerfacecolor="none" if k % 2 else None,
+        label=agent,
+    )
+
+
 def save_plot(path: Path, what: str, build) -> Path | None:
     """Write the matplotlib figure ``build()`` makes to ``path`` (PNG, 100 dpi) and return the
     path; without matplotlib say that ``what`` was skipped and return None."""
@@ -1102,18 +1118,9 @@ def ladder_figure(points: dict[str, list[tuple[float, float, float]]], agents=No
             p[col] for pts in points.values() for p in pts
         )
         step = 0.012 * (span or 1.0)  # sideways offset between agents [m]
-        for k, agent in enumerate(drawn):
+        for agent in drawn:
             arr = np.array(sorted(points[agent], key=lambda p: p[col]))
-            shift = (k - (len(drawn) - 1) / 2) * step
-            ax.plot(
-                arr[:, col] + shift,
-                arr[:, 2],
-                marker=AGENT_MARKERS[order.index(agent) % len(AGENT_MARKERS)],
-                linestyle="-",
-                color=np.array(agent_colour(order, agent)) / 255,
-                markerfacecolor="none" if k % 2 else None,
-                label=agent,
-            )
+            plot_agent_line(ax, order, drawn, agent, arr[:, col], arr[:, 2], step)
         ax.set_xlabel(label)
         ax.invert_xaxis()  # once per axis: narrower, harder, to the right
         ax.grid(alpha=0.3)
