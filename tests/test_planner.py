@@ -10,6 +10,7 @@ from trax_gym.agents import Prior, Status
 from trax_gym.chair import SimChair
 from trax_gym.envs import TraxEnv, resolve_scenario
 from trax_gym.maps import GlobalPath, GridMap
+from trax_gym.maps.grid_map import UNKNOWN
 from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams, seven_points
 from trax_gym.planner.rollout import evaluate_candidates
 from trax_gym.sim import Obstacle
@@ -205,6 +206,9 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         0.1,
         n,
         0.0,
+        np.zeros((1, 1)),
+        0.0,
+        0.2,
         np.empty(1),
         np.empty(1, np.bool_),
         np.empty((1, 3)),
@@ -363,3 +367,98 @@ def test_lagged_tangents_share_prefixes_exactly():
     for c in range(len(cmds)):
         lagged_tangents(cmds[c : c + 1].copy(), sent, 0.05, 2, 3, 1, 0.05, 0.1, alone[c : c + 1])
     np.testing.assert_array_equal(together, alone)
+
+
+# -- the clearance term, unknown cells, the recovery wait (beyond the thesis) ------------------
+
+
+def test_brush_clearance_is_the_distance_to_the_disc_and_restores_exactly():
+    from trax_gym.planner.rollout import brush_clearance
+
+    cap, radius, res = 0.2, 0.08, 0.05
+    base = np.full((40, 60), cap, dtype=np.float32)
+    base[:, :3] = 0.0  # a wall on the left
+    field = base.copy()
+    xs, ys = np.array([1.52, 2.2]), np.array([1.03, 1.4])
+    brush_clearance(field, base, res, 0.0, 0.0, 1.0, 0.0, xs, ys, radius, cap, False)
+    centres = (np.mgrid[0:40, 0:60] + 0.5) * res  # rows (y), cols (x)
+    dist = np.min([np.hypot(centres[1] - x, centres[0] - y) for x, y in zip(xs, ys)], axis=0)
+    want = np.minimum(base, np.maximum(dist - radius, 0.0))
+    np.testing.assert_allclose(field, want, atol=1e-6)
+    assert field[20, 30] == pytest.approx(max(math.hypot(1.525 - 1.52, 1.025 - 1.03) - radius, 0))
+    brush_clearance(field, base, res, 0.0, 0.0, 1.0, 0.0, xs, ys, radius, cap, True)
+    assert np.array_equal(field, base)
+
+
+def test_the_clearance_term_prefers_the_candidate_farther_from_the_wall(trax):
+    grid, path = corridor_prior(trax)  # walls at y = 0.05 and 2.95, path on y = 1.5
+    params = dataclasses.replace(PlannerParams(), j4=1.0, clearance_cap=0.4)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+    thesis = BaseTrajectoryPlanner(Prior(grid, path, trax), dataclasses.replace(params, j4=0.0))
+    straight = np.zeros((2, params.horizon))
+    half_width = 0.5 * trax.geometry.width
+    # the same straight line, 0.8 m and 0.3 m from the right wall's edge (y = 0.05)
+    near, far = np.array([2.0, 0.05 + half_width + 0.3, 0.0]), np.array([2.0, 1.5, 0.0])
+    occ = planner._map_occ
+    got = [planner.evaluate(pose, 0.3, straight[:1], occ)[0][0] for pose in (near, far)]
+    plain = [thesis.evaluate(pose, 0.3, straight[:1], occ)[0][0] for pose in (near, far)]
+    # J4 adds min(d, cap)/cap: ≈ 0.3/0.4 near the wall (cells quantise d by a cell), 1 centred
+    assert got[1] - plain[1] == pytest.approx(1.0)
+    assert got[0] - plain[0] == pytest.approx(0.3 / 0.4, abs=0.05 / 0.4 + 1e-9)
+    # and a laser return beside the line lowers it: the layer is in the field too
+    pose = far
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)
+    beam = int(np.argmin(np.abs(trax.laser.angles - (-math.pi / 3))))  # 60° to the right
+    ranges[beam - 2 : beam + 3] = 0.6  # a post 0.5 m right of the laser, 0.2 m off the side
+    layer = planner.obstacle_layer(pose, ranges)
+    with_post = planner.evaluate(pose, 0.3, straight[:1], layer)[0][0]
+    assert with_post < got[1] - 0.5
+
+
+def test_unknown_cells_are_walls_to_the_planner(trax):
+    grid, path = corridor_prior(trax)
+    cells = grid.cells.copy()
+    cells[:, 90:94] = UNKNOWN  # a band of unknown cells across the corridor at x = 4.5–4.7 m
+    unknown = GridMap(cells, grid.resolution, grid.origin)
+    planner = BaseTrajectoryPlanner(Prior(unknown, path, trax))
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)  # nothing the laser could see
+    pose = np.array([3.0, 1.5, 0.0])
+    assert planner.replan(pose, ranges, 0.0) is None  # 0.5 m before it
+    assert BaseTrajectoryPlanner(Prior(grid, path, trax)).replan(pose, ranges, 0.0) is not None
+    assert planner.replan(np.array([5.5, 1.5, 0.0]), ranges, 0.0) is not None  # beyond it
+
+
+def _blocked_then_clear(params, trax, clear_after):
+    """The planner on a corridor whose laser sees a wall 0.6 m ahead for ``clear_after``
+    control periods, then nothing: (status, control periods to the first u1 > 0 after the
+    block, u1 of every period)."""
+    grid, path = corridor_prior(trax)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+    pose = np.array([2.0, 1.5, 0.0])
+    blocked = np.full(trax.laser.beams, trax.laser.max_range)
+    ahead = np.abs(trax.laser.angles) < 0.6
+    blocked[ahead] = 0.6 / np.cos(trax.laser.angles[ahead])
+    free = np.full(trax.laser.beams, trax.laser.max_range)
+    u1 = []
+    for k in range(150):
+        ranges = blocked if k < clear_after else free
+        obs = {"pose": pose, "velocity": np.zeros(2), "laser": ranges}
+        u1.append(float(planner.act(obs)[0]))
+    return planner.status, u1
+
+
+def test_the_recovery_waits_for_a_moved_obstacle_before_calling_for_help(trax):
+    params = dataclasses.replace(PlannerParams(), wait_time=8.0)
+    status, u1 = _blocked_then_clear(params, trax, clear_after=20)
+    assert u1[0] == 0.0 and all(u == 0.0 for u in u1[:20])  # stopped while blocked
+    assert status is Status.DRIVING and u1[-1] > 0.0  # and off again once it is gone
+    # it starts once the remembered returns (scan_memory replans) have left the layer
+    first = next(k for k, u in enumerate(u1) if u > 0.0)
+    replan = params.replan_steps
+    assert 20 <= first <= 20 + (params.scan_memory + 1) * replan
+    # never blocked for longer than the wait: it calls for help
+    status, u1 = _blocked_then_clear(params, trax, clear_after=150)
+    assert status is Status.STOPPED and not any(u1)  # (150 periods > the 80 of the wait)
+    # the thesis's planner calls for help at once
+    status, u1 = _blocked_then_clear(PlannerParams(), trax, clear_after=20)
+    assert status is Status.STOPPED and not any(u1)

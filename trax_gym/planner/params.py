@@ -81,6 +81,15 @@ class PlannerParams:
     """Weight of the inverse summed distance to the path (5.8)."""
     j3: float = 1.0
     """Weight of the predicted segment switch S (5.8): progress along the path."""
+    j4: float = 0.0
+    """Weight of the clearance term J4 min(d_min, d_cap) / d_cap, not the thesis's (0 there):
+    d_min [m] is the smallest clearance of any checked footprint point to the map or the laser
+    layer over the rollout. Without it every clear candidate is as good as another however
+    close it passes a jamb, and the criterion picks the one that hugs the line — through a door
+    that is the one that grazes the inner jamb."""
+    clearance_cap: float = 0.2
+    """d_cap [m]: clearance beyond this scores no more (a chair 1.0 m wide in a 1.4 m corridor
+    has 0.2 m a side when centred)."""
     alpha: float = 0.2
     """|γ| below which f = 1 (5.9) [rad]."""
     beta: float = 0.6
@@ -98,6 +107,14 @@ class PlannerParams:
     finish_fraction: float = 0.5
     """The planner stops when its estimate is within this fraction of the goal circle's radius,
     so that a few centimetres of odometry error do not leave it just outside."""
+    wait_time: float = 0.0
+    """Recovery when no candidate is clear [s]: the chair stops and waits this long, replanning
+    every ``replan_steps`` control periods on fresh scans (the remembered returns age out of
+    the layer, a moved obstacle is seen gone, the prediction starts from standstill), before it
+    calls for help (status STOPPED); 0 is the thesis's stop at once (§5.7). Backing out is not
+    part of the recovery: the profiles' speed model is the thesis's forward one (§4.2, u1 ≥ 0)
+    and the laser sees only forward, so a reverse manoeuvre would be driven blind on a model
+    nobody identified."""
     min_measured_speed: float = 0.05
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
     delay_aware: bool = False
@@ -162,7 +179,9 @@ class PlannerParams:
             self.hard_horizon,
             "must be an integer in [0, horizon]",
         )
-        for name in ("j1", "j2", "j3", "dl_floor", "min_measured_speed", "tail_penalty"):
+        check_finite("clearance_cap", self.clearance_cap, positive=True)
+        check_finite("wait_time", self.wait_time, nonneg=True)
+        for name in ("j1", "j2", "j3", "j4", "dl_floor", "min_measured_speed", "tail_penalty"):
             check_finite(name, getattr(self, name), nonneg=True)
         check(
             0 < self.alpha < self.beta <= math.pi,
@@ -219,6 +238,7 @@ THESIS_SIZED = PlannerParams(
     replan_steps=5,
     hard_horizon=0,
     delay_aware=False,
+    j4=0.0,
 )
 """The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
 trajectories) and the 7-point check against the plain map, the wheels predicted at the commanded

@@ -32,6 +32,7 @@ import numpy as np
 from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
 from trax_gym.planner.params import PlannerParams
 from trax_gym.planner.rollout import (
+    brush_clearance,
     evaluate_candidates,
     feedback_sequence,
     lagged_tangents,
@@ -125,6 +126,14 @@ class BaseTrajectoryPlanner(Agent):
         self._map_occ = np.ascontiguousarray(grid.occupied)
         if p.map_margin > 0:  # walls grown by the margin, once
             self._map_occ = np.ascontiguousarray(grid.clearance_field < p.map_margin)
+        # The clearance field of the criterion's J4 (map, capped; the laser layer brushed in).
+        self._clear_base = np.zeros((1, 1), dtype=np.float32)
+        if p.j4 > 0:
+            base = np.minimum(grid.clearance_field - p.map_margin, p.clearance_cap)
+            self._clear_base = np.ascontiguousarray(np.maximum(base, 0.0), dtype=np.float32)
+        self.clearance = self._clear_base.copy()
+        """The clearance field [m] of the last replanning (map and laser layer, capped)."""
+        self._brushed = np.empty((0, 2))
         path = prior.path
         self._path_args = (path.frames, path.circles, np.asarray(path.theta_ref))
         n = len(self._tree_u2)
@@ -144,7 +153,12 @@ class BaseTrajectoryPlanner(Agent):
         self._stretch: list[float] = []
         self._memory: list[np.ndarray] = []
         self.layer: np.ndarray | None = None
+        self.clearance[:] = self._clear_base
+        self._brushed = np.empty((0, 2))
         self._sent = np.zeros(max(self._delays))  # angles commanded, last control periods
+        self.waited: int | None = None
+        """Control periods waited since no candidate was clear (``wait_time``); None while a
+        plan is being driven."""
         self.wheels = 0.0
         """The wheels' angle [rad] by the planner's own model of the steering (delay_aware):
         its commands through the profile's delay and slew, from straight at the start."""
@@ -161,6 +175,10 @@ class BaseTrajectoryPlanner(Agent):
         if self.status is not Status.DRIVING:
             return STOP.copy()
         self._stretch.append(float(observation["velocity"][0]))
+        if self.waited is not None:  # recovering: stopped, replanning every replan_steps
+            self.waited += 1
+            if self.waited % self.params.replan_steps:
+                return self._stopped_command()
         if self.plan is None or self._time_to_replan(pose):
             self._plan_pose = pose.copy()
             self.plan = self.replan(
@@ -170,13 +188,24 @@ class BaseTrajectoryPlanner(Agent):
             )
             self._step_in_plan = 0
             if self.plan is None:
+                hz = self.prior.profile.rates.control_hz
+                if (self.waited or 0) < self.params.wait_time * hz:
+                    self.waited = self.waited or 0  # wait, then look again
+                    return self._stopped_command()
                 self.status = Status.STOPPED  # no clear path: stop and call for help
                 return STOP.copy()
+            self.waited = None
         index = min(self._step_in_plan // self.params.predict_periods, len(self.plan.u2) - 1)
         self._step_in_plan += 1
         if self.params.delay_aware:
             self._command(float(self.plan.phi[index]))
         return np.array([self.params.u1, float(self.plan.u2[index])], dtype=np.float32)
+
+    def _stopped_command(self) -> np.ndarray:
+        """STOP, its steering command sent through the wheels' model too (delay_aware)."""
+        if self.params.delay_aware:
+            self._command(float(self._steering.angle(float(STOP[1]), self.params.u1)))
+        return STOP.copy()
 
     def _command(self, phi: float) -> None:
         """Send φ [rad] this control period: the wheels' model moves one period (the rule of
@@ -228,6 +257,19 @@ class BaseTrajectoryPlanner(Agent):
             points = np.concatenate(self._memory)
         occ = self._map_occ.copy()
         mark_obstacles(occ, *self._grid_args, points[:, 0], points[:, 1], p.obstacle_radius)
+        if p.j4 > 0:  # the clearance field: undo the last brush, brush these points
+            for xy, restore in ((self._brushed, True), (points, False)):
+                brush_clearance(
+                    self.clearance,
+                    self._clear_base,
+                    *self._grid_args,
+                    np.ascontiguousarray(xy[:, 0]),
+                    np.ascontiguousarray(xy[:, 1]),
+                    p.obstacle_radius,
+                    p.clearance_cap,
+                    restore,
+                )
+            self._brushed = points
         return occ
 
     def evaluate(self, pose, speed, tan_phi, occ, poses=None):
@@ -258,6 +300,9 @@ class BaseTrajectoryPlanner(Agent):
             p.dl_floor,
             self.hard_steps,
             p.tail_penalty,
+            self.clearance,
+            p.j4,
+            p.clearance_cap,
             *out,
             self._no_poses if poses is None else poses,
         )

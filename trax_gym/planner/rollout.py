@@ -7,9 +7,13 @@ footprint points are checked against the occupancy grid (map plus laser layer) a
 its segment is tracked with the switching rules of §5.2, and it is scored by the criterion
 (5.7)–(5.11):
 
-    J = J1 f(γ) + J2 / Σ|Δl_i| + J3 S + C
+    J = J1 f(γ) + J2 / Σ|Δl_i| + J3 S + C  [+ J4 min(d_min, d_cap) / d_cap]
     γ = θ_N − θ_ref wrapped to [−π, π];  f = 1 if |γ| < α, 0.5 if |γ| < β, else 0
     S = 1 if a segment switch is predicted;  C = −∞ if a collision is predicted
+
+The bracketed clearance term is not the thesis's (J4 = 0 there): d_min is the smallest clearance
+[m] of any checked footprint point over the played rollout, read from a clearance field of the
+map and the laser layer (:func:`brush_clearance`), saturated at d_cap.
 """
 
 from __future__ import annotations
@@ -67,6 +71,9 @@ def evaluate_candidates(
     dl_floor,
     hard_steps,
     tail_penalty,
+    clear,
+    j4,
+    clear_cap,
     score,
     collided,
     end_pose,
@@ -82,8 +89,10 @@ def evaluate_candidates(
     criterion weights. A predicted collision within the first ``hard_steps`` steps is fatal
     (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty`` times the
     unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl|
-    of a shortened rollout is scaled to N steps. A rollout that enters the goal circle ends there
-    (S = 1). Writes
+    of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols] (the grid's
+    shape, clearance [m] per cell, 0 off the grid) gives each candidate the clearance term
+    j4 · min(d_min, clear_cap) / clear_cap; with j4 = 0 it is not read (pass any 2-D array).
+    A rollout that enters the goal circle ends there (S = 1). Writes
     score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
     poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
     skip).
@@ -100,6 +109,7 @@ def evaluate_candidates(
         hit = False
         moved_on = False
         played = horizon
+        d_min = clear_cap
         for k in range(horizon):
             x, y, th = arc_core(x, y, th, s, s * tan_phi[c, k] / wheelbase)  # (2.15)–(2.16)
             if keep:
@@ -107,18 +117,13 @@ def evaluate_candidates(
             ct, st = math.cos(th), math.sin(th)
             for p in range(body_points.shape[0]):
                 bx, by = body_points[p, 0], body_points[p, 1]
-                if _occupied(
-                    occ,
-                    resolution,
-                    ox,
-                    oy,
-                    cos_m,
-                    sin_m,
-                    x + ct * bx - st * by,
-                    y + st * bx + ct * by,
-                ):
+                px, py = x + ct * bx - st * by, y + st * bx + ct * by
+                if _occupied(occ, resolution, ox, oy, cos_m, sin_m, px, py):
                     hit = True
                     break
+                if j4 > 0.0:
+                    d = cell_value(clear, resolution, ox, oy, cos_m, sin_m, px, py, 0.0)
+                    d_min = min(d_min, d)
             if hit:
                 played = k
                 break
@@ -146,6 +151,8 @@ def evaluate_candidates(
         gamma = wrap_core(th - theta_ref[seg])  # (5.7)
         f = 1.0 if abs(gamma) < alpha else (0.5 if abs(gamma) < beta else 0.0)  # (5.9)
         score[c] = j1 * f + j2 / max(sum_dl, dl_floor) + j3 * (1.0 if moved_on else 0.0)  # (5.8)
+        if j4 > 0.0:
+            score[c] += j4 * max(d_min, 0.0) / clear_cap
         if hit:
             score[c] -= tail_penalty * (1.0 - played / horizon)
 
@@ -169,6 +176,40 @@ def mark_obstacles(occ, resolution, ox, oy, cos_m, sin_m, xs, ys, radius):
                 col = col0 + dc
                 if 0 <= col < cols and dr * dr + dc * dc <= r2:
                     occ[row, col] = True
+
+
+@njit(cache=True)
+def brush_clearance(clear, base, resolution, ox, oy, cos_m, sin_m, xs, ys, radius, cap, restore):
+    """Lower the clearance field ``clear`` [m] near each world point (xs[i], ys[i]): a cell at
+    distance r from a point gets min(clear, max(r − radius, 0)), for r < radius + cap — the
+    point as a disc of ``radius`` (the obstacle layer's, :func:`mark_obstacles`). With
+    ``restore`` the same windows are copied back from ``base`` instead (undoing a brush with the
+    same points); cells farther than ``cap`` beyond a disc keep their value either way.
+
+    r is measured between the cell's centre and the point; a cell the disc touches reads 0."""
+    rows, cols = clear.shape
+    reach = math.ceil((radius + cap) / resolution)
+    for i in range(xs.shape[0]):
+        dx, dy = xs[i] - ox, ys[i] - oy
+        gx = (cos_m * dx + sin_m * dy) / resolution
+        gy = (-sin_m * dx + cos_m * dy) / resolution
+        col0, row0 = math.floor(gx), math.floor(gy)
+        for dr in range(-reach, reach + 1):
+            row = row0 + dr
+            if row < 0 or row >= rows:
+                continue
+            cy = (row + 0.5 - gy) * resolution
+            for dc in range(-reach, reach + 1):
+                col = col0 + dc
+                if col < 0 or col >= cols:
+                    continue
+                if restore:
+                    clear[row, col] = base[row, col]
+                    continue
+                cx = (col + 0.5 - gx) * resolution
+                d = max(math.sqrt(cx * cx + cy * cy) - radius, 0.0)
+                if d < clear[row, col]:
+                    clear[row, col] = d
 
 
 @njit(cache=True)
