@@ -139,3 +139,57 @@ def test_the_steering_pipeline_is_per_side_where_the_profile_says():
     # (the gaps are quantised by the 0.05 m cells: the short delay's is about 0)
     short, long = swing(0.1), swing(0.5)
     assert abs(short) < 0.05 and long > short + 0.08
+
+
+def _corridor_shield(**params):
+    env = gym.make("trax_gym/StraightCorridor-v0")
+    prior = Prior.from_scenario(env.unwrapped.scenario)
+    env.close()
+    return prior, Shield(StraightAhead(prior), prior, ShieldParams(**params))
+
+
+def test_a_wall_end_between_the_footprints_front_corners_is_seen():
+    """The dominant cause of the shielded collisions on the buildings split: the end of a
+    one-cell wall, pointing at the chair's front between its middle and a corner, entered the
+    footprint unseen (the planner's points are three across the front, 0.33 m apart). A coast
+    that reaches it must be refused; the same wall beside the chair must not stop it."""
+    prior, shield = _corridor_shield(footprint_scale=1.0)
+    grid, geometry = prior.grid, prior.profile.geometry
+    res = grid.resolution
+    pose = np.array([5.0, 0.9, 0.0])
+    v = 0.5  # coasts about 0.45 m at the longest braking time constant
+    col = math.floor((pose[0] + geometry.front + 0.2) / res)  # the wall's end 0.2 m ahead
+
+    def clear_with_wall_at(offset: float) -> bool:
+        """Clear with a one-cell wall along the heading, ``offset`` [m] left of the centre."""
+        occ = np.zeros_like(shield._occ)
+        occ[math.floor((pose[1] + offset) / res), col : col + 40] = True
+        return bool(shield.clear(pose, v, 0.0, np.array([[0.0, 0.0]]), occ)[0])
+
+    for offset in (-0.2, -0.15, -0.1, 0.08, 0.12, 0.17, 0.22, 0.27):  # inside the front's width
+        assert not clear_with_wall_at(offset), offset
+    assert clear_with_wall_at(0.5 * geometry.width + 0.06)  # beside the chair: it passes
+
+
+def test_a_wall_corner_inside_the_side_between_points_is_seen():
+    """A cell the footprint's side overlaps anywhere along it is a collision, even standing."""
+    prior, shield = _corridor_shield(footprint_scale=1.0)
+    grid, geometry = prior.grid, prior.profile.geometry
+    res = grid.resolution
+    pose = np.array([5.0, 0.9, 0.0])
+    row = math.floor((pose[1] + 0.5 * geometry.width - 0.02) / res)  # the left side's cells
+    xs = np.arange(-geometry.rear_overhang + 0.03, geometry.front - 0.03, 0.01)
+    for x in xs:
+        occ = np.zeros_like(shield._occ)
+        occ[row, math.floor((pose[0] + x) / res)] = True
+        assert not shield.clear(pose, 0.0, 0.0, np.array([[0.0, 0.0]]), occ)[0], x
+
+
+def test_the_buildings_episode_that_hit_a_wall_end_no_longer_does():
+    """Building297, sac+shield, index 0 of the test split: the old shield's prediction said
+    clear until the front met a wall's end between its checked points (at 3.9 s)."""
+    from trax_gym.benchmark.episodes import run_episode
+
+    record = run_episode("Building297", "sac+shield", 0)
+    assert record.outcome != "collision"
+    assert record.agent_stats["passed"] > 0  # it still lets the policy drive

@@ -19,7 +19,8 @@ The prediction is the nominal profile's controller, made pessimistic where the r
   in turns; accelerating with the shortest time constant (or the steepest ramp below
   ``linear_below_u1``), braking with the longest (the chair coasts longest);
 - pose: the tricycle arc (2.15) on the odometry pose, at ``substeps`` points per control period;
-- footprint: the planner's checked points (§5.5, with more points along each side) grown by
+- footprint: points all round the footprint's outline, at most ``point_spacing`` apart (the
+  planner's §5.5 points are too sparse: a wall's end slips between them), grown by
   ``footprint_scale``, against the map and the laser returns of the last ``scan_memory`` scans
   (grown by ``obstacle_radius``; lone returns are phantoms and dropped, as the planner does).
 
@@ -49,8 +50,12 @@ class ShieldParams:
 
     footprint_scale: float = 1.05
     """Growth of the footprint about its centre for the check [-] (margin for odometry drift)."""
-    side_points: int = 6
-    """Checked points along each long side of the footprint (beside the corners)."""
+    point_spacing: float = 0.04
+    """Largest gap between checked points along the footprint's outline, on all four sides [m].
+    Under the map's 0.05 m cells: with the planner's points (three across the front, 0.17 m
+    apart along the sides) the end of a one-cell wall or a wall's corner entered the footprint
+    between two points, unseen; that was every collision of the shielded agents on the
+    buildings test split."""
     substeps: int = 2
     """Checked poses per control period."""
     max_seconds: float = 6.0
@@ -70,6 +75,7 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         check(self.footprint_scale >= 1.0, "footprint_scale", self.footprint_scale, "must be >= 1")
+        check(self.point_spacing > 0, "point_spacing", self.point_spacing, "must be > 0")
         check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
         check(self.max_seconds > 0, "max_seconds", self.max_seconds, "must be > 0")
         check(self.steering_levels >= 2, "steering_levels", self.steering_levels, "must be >= 2")
@@ -79,8 +85,6 @@ class Shield(Agent):
     """Any agent, shielded (see the module docstring); ``name`` is the inner one's + ``+shield``."""
 
     def __init__(self, inner: Agent, prior: Prior, params: ShieldParams | None = None):
-        from trax_gym.planner.planner import footprint_checkpoints
-
         super().__init__(prior)
         self.inner = inner
         self.name = f"{inner.name}+shield"
@@ -89,7 +93,7 @@ class Shield(Agent):
         self._profile = prof
         self._period = 1.0 / prof.rates.control_hz
         self._dt = self._period / p.substeps
-        self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
+        self._body = outline_points(prof, p.footprint_scale, p.point_spacing)
         self._wheelbase = prof.geometry.wheelbase
         st, acc = prof.steering, prof.acceleration
         self._side_delays = np.array(
@@ -231,6 +235,24 @@ class Shield(Agent):
         if self._delay_periods:
             self._sent = [*self._sent[1:], float(action[1])]
         return np.asarray(action, dtype=np.float32)
+
+
+def outline_points(profile, scale: float, spacing: float) -> np.ndarray:
+    """The checked points [k, 2] in the body frame: the footprint rectangle's corners and points
+    along each of its four sides no more than ``spacing`` [m] apart, grown by ``scale`` about
+    the footprint's centre."""
+    g = profile.geometry
+    x0, x1, w = -g.rear_overhang, g.front, 0.5 * g.width
+    xm = 0.5 * (x0 + x1)
+    corners = np.array([[x0, -w], [x1, -w], [x1, w], [x0, w]])
+    pts = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) * scale / spacing))
+        pts.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
+    out = np.concatenate(pts)
+    out[:, 0] = xm + scale * (out[:, 0] - xm)
+    out[:, 1] *= scale
+    return out
 
 
 @njit(cache=True)
