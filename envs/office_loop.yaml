@@ -5,10 +5,9 @@ description: 'Three rooms and a corridor: in through a door, room to room throug
 map: ../maps/office_loop.yaml
 checkpoints:
 - [0.8, 1.1, 0.4]
-- [3.0, 0.7, 0.4]
-- [4.075, 1.7, 0.3]
-- [4.075, 2.15, 0.3]
-- [2.6, 4.0, 0.5]
+- [1.8, 0.8, 0.4]
+- [2.7, 2.15, 0.3]
+- [2.7, 3.2, 0.4]
 - [4.8, 4.3, 0.3]
 - [7.0, 4.3, 0.5]
 - [8.8, 4.3, 0.3]
@@ -21,15 +20,15 @@ profile: trax
 time_limit: 240.0
 assessment:
   feasible: true
-  reason: 'ok: forward drive of 30.3 m clears by 0.08 m'
+  reason: 'ok: forward drive of 24.6 m clears by 0.08 m'
   profile: trax
-  witness_length: 30.3
+  witness_length: 24.6
   witness_clearance: 0.075
-  distance_to_closest_obstacle: 0.943
-  average_visibility: 2.494
-  dispersion: 5.05
-  characteristic_dimension: 2.735
-  tortuosity: 6.816
+  distance_to_closest_obstacle: 0.92
+  average_visibility: 2.521
+  dispersion: 5.0
+  characteristic_dimension: 2.783
+  tortuosity: 5.987
   narrowest_door: null
-  narrowest_corridor: 0.925
-  sharpest_turn: 120.8
+  narrowest_corridor: 1.0
+  sharpest_turn: 73.0

@@ -69,16 +69,19 @@ def wide_corridor() -> Layout:
 
 
 def office_loop() -> Layout:
-    """A 2.0 m corridor along three 3.6 m x 3.6 m rooms, each with a 0.95 m door to the corridor
-    and to its neighbour; a loop runs corridor → room A → room B → room C → corridor."""
+    """A 2.0 m corridor along three 3.6 m x 4.1 m rooms; a loop runs corridor → room A → room B
+    → room C → corridor through four 1.0 m doors. Room A's door from the corridor sits in the
+    west half of its south wall, so that the turn from it to the door to room B (in the east
+    wall) is a right turn of the chair's radius; with both doors at the east side (this map
+    before issue 17) the only forward drive was a 270° loop inside the room."""
     lay = Layout(13.2, 6.4)
     lay.carve(0.1, 0.1, 13.1, 2.1)  # corridor, y 0.1-2.1
     for x0 in (1.0, 5.0, 9.0):  # rooms x0..x0+3.6, y 2.2..6.3 (wall 2.1-2.2 below)
         lay.carve(x0, 2.2, x0 + 3.6, 6.3)
-    lay.carve(3.6, 2.05, 4.55, 2.25)  # door corridor → A
-    lay.carve(4.55, 3.8, 5.05, 4.75)  # door A → B (through the 0.4 m wall)
-    lay.carve(8.55, 3.8, 9.05, 4.75)  # door B → C
-    lay.carve(11.15, 2.05, 12.1, 2.25)  # door C → corridor
+    lay.carve(2.2, 2.05, 3.2, 2.25)  # door corridor → A
+    lay.carve(4.55, 3.8, 5.05, 4.8)  # door A → B (through the 0.4 m wall)
+    lay.carve(8.55, 3.8, 9.05, 4.8)  # door B → C
+    lay.carve(11.1, 2.05, 12.1, 2.25)  # door C → corridor
     return lay
 
 
@@ -170,10 +173,9 @@ SCENARIOS = {
         "doors, out through a fourth, back along the corridor.",
         checkpoints=[
             cp(0.8, 1.1, 0.4),
-            cp(3.0, 0.7, 0.4),
-            cp(4.075, 1.7, 0.3),
-            cp(4.075, 2.15, 0.3),
-            cp(2.6, 4.0, 0.5),
+            cp(1.8, 0.8, 0.4),  # keep right before the left turn into the door
+            cp(2.7, 2.15, 0.3),
+            cp(2.7, 3.2, 0.4),
             cp(4.8, 4.3, 0.3),
             cp(7.0, 4.3, 0.5),
             cp(8.8, 4.3, 0.3),

@@ -8,11 +8,18 @@ the same outcome and the same number of steps; rewards, clearances and observati
 
     python tests/equality_harness.py --check          # compare this checkout with the reference
     python tests/equality_harness.py --write          # re-record it (only with the plain code!)
+    python tests/equality_harness.py --rewrite NAME   # re-record one scenario's episodes
 
 The reference in ``tests/data/equality/`` was recorded by the plain code of commit 313a668
 (main before issue 14, before any optimisation) with one correction on purpose: the laser's
 jump bound (``Laser._safe``) fixed so that a jump cannot pass into an occupied cell's corner
 (it changed the scans, and so the policies' drives, in 5 of the 78 episodes).
+
+OfficeLoop's episodes were re-recorded (``--rewrite OfficeLoop``) by the code of the commit
+that redrew its map (issue 17: room A's door from the corridor moved west, so the loop can be
+driven without a 270° turn in the room), the optimised simulator of that day: the plain code
+never ran that map. Its entries therefore pin the simulator from then on, not against the
+plain one.
 
 Each episode is capped at ``STEPS`` control periods so that the whole set runs in about a
 minute; the cap covers starts, turns, doors, obstacles and contacts.
@@ -183,7 +190,21 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--write", action="store_true", help="re-record the reference")
     parser.add_argument("--check", action="store_true", help="compare with the reference")
+    parser.add_argument(
+        "--rewrite",
+        metavar="SCENARIO",
+        action="append",
+        help="re-record this scenario's episodes only, keeping the rest (its map changed)",
+    )
     args = parser.parse_args()
+    if args.rewrite:
+        ref = load()
+        for scenario in args.rewrite:
+            for a in agents():
+                ref[f"{scenario}|{a}"] = record_episode(scenario, a, 0, STEPS)
+        write(ref)
+        print(f"re-recorded {', '.join(args.rewrite)} in {REFERENCE}")
+        return 0
     records = record_all()
     if args.write:
         write(records)

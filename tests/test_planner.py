@@ -209,6 +209,9 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         np.zeros((1, 1)),
         0.0,
         0.2,
+        np.zeros((0, 2)),
+        0.0,
+        1,
         np.empty(1),
         np.empty(1, np.bool_),
         np.empty((1, 3)),
@@ -462,3 +465,53 @@ def test_the_recovery_waits_for_a_moved_obstacle_before_calling_for_help(trax):
     # the thesis's planner calls for help at once
     status, u1 = _blocked_then_clear(PlannerParams(), trax, clear_after=20)
     assert status is Status.STOPPED and not any(u1)
+
+
+def test_the_resume_footprint_is_grown_by_the_margin_on_every_side(trax):
+    from trax_gym.planner.planner import footprint_checkpoints
+
+    plain = footprint_checkpoints(trax, side_points=8)
+    grown = footprint_checkpoints(trax, side_points=8, margin=0.05)
+    g = trax.geometry
+    assert grown[:, 0].min() == pytest.approx(-g.rear_overhang - 0.05)
+    assert grown[:, 0].max() == pytest.approx(g.front + 0.05)
+    assert np.abs(grown[:, 1]).max() == pytest.approx(0.5 * g.width + 0.05)
+    assert plain.shape == grown.shape
+    planner = BaseTrajectoryPlanner(
+        Prior(*corridor_prior(trax), trax), dataclasses.replace(PlannerParams(), wait_time=1.0)
+    )
+    assert np.array_equal(planner._body_resume, grown)
+
+
+@pytest.mark.parametrize("j4", [0.0, 1.0])
+def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(trax, j4):
+    from trax_gym.planner.planner import covering_discs
+
+    rng = np.random.default_rng(4)
+    occ = np.ones((80, 300), dtype=bool)
+    occ[1:-1, 1:-1] = False  # 15 m x 4 m
+    specks = rng.integers((1, 1), (79, 299), size=(30, 2))
+    occ[specks[:, 0], specks[:, 1]] = True  # one-cell specks, as in a SLAM map
+    grid = GridMap.from_occupancy(occ, 0.05)
+    path = GlobalPath.from_points([[1.0, 2.0], [14.0, 2.0]], radius=0.5)
+    params = dataclasses.replace(PlannerParams(), point_spacing=0.05, j4=j4)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+    centres, radius = covering_discs(planner._body)
+    # the discs cover every checked point
+    gaps = np.hypot(*(planner._body[:, None, :] - centres[None, :, :]).transpose(2, 0, 1))
+    assert np.all(gaps.min(axis=1) <= radius + 1e-12)
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)
+    ranges[60:75] = 1.5  # a chair-sized return ahead and to the right
+    mixed = 0
+    for pose in ([2.0, 2.0, 0.0], [4.0, 1.2, 0.4], [6.0, 2.6, -0.3]):
+        pose = np.array(pose)
+        layer = planner.obstacle_layer(pose, ranges)
+        skipped = [a.copy() for a in planner.evaluate(pose, 0.3, planner._tree_tan, layer)]
+        discs = planner._discs
+        planner._discs = np.zeros((0, 2))
+        every = [a.copy() for a in planner.evaluate(pose, 0.3, planner._tree_tan, layer)]
+        planner._discs = discs
+        for a, b in zip(skipped, every):
+            np.testing.assert_array_equal(a, b)
+        mixed += 0 < skipped[1].sum() < len(skipped[1])  # some collide, some do not
+    assert mixed >= 2

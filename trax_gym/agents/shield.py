@@ -41,6 +41,7 @@ from numba import njit
 from trax_gym.agents.base import Agent, Prior, Status, laser_returns
 from trax_gym.config import check
 from trax_gym.models.kinematics import arc_core
+from trax_gym.planner.planner import footprint_checkpoints
 from trax_gym.planner.rollout import cell_value, mark_obstacles
 
 
@@ -93,7 +94,7 @@ class Shield(Agent):
         self._profile = prof
         self._period = 1.0 / prof.rates.control_hz
         self._dt = self._period / p.substeps
-        self._body = outline_points(prof, p.footprint_scale, p.point_spacing)
+        self._body = footprint_checkpoints(prof, p.footprint_scale, spacing=p.point_spacing)
         self._wheelbase = prof.geometry.wheelbase
         st, acc = prof.steering, prof.acceleration
         self._side_delays = np.array(
@@ -235,24 +236,6 @@ class Shield(Agent):
         if self._delay_periods:
             self._sent = [*self._sent[1:], float(action[1])]
         return np.asarray(action, dtype=np.float32)
-
-
-def outline_points(profile, scale: float, spacing: float) -> np.ndarray:
-    """The checked points [k, 2] in the body frame: the footprint rectangle's corners and points
-    along each of its four sides no more than ``spacing`` [m] apart, grown by ``scale`` about
-    the footprint's centre."""
-    g = profile.geometry
-    x0, x1, w = -g.rear_overhang, g.front, 0.5 * g.width
-    xm = 0.5 * (x0 + x1)
-    corners = np.array([[x0, -w], [x1, -w], [x1, w], [x0, w]])
-    pts = []
-    for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
-        n = max(1, math.ceil(float(np.hypot(*(b - a))) * scale / spacing))
-        pts.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
-    out = np.concatenate(pts)
-    out[:, 0] = xm + scale * (out[:, 0] - xm)
-    out[:, 1] *= scale
-    return out
 
 
 @njit(cache=True)

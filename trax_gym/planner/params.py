@@ -54,6 +54,15 @@ class PlannerParams:
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
     chair turns in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall
     of the maps plus a cell."""
+    point_spacing: float = 0.0
+    """Check points all round the footprint's outline, no more than this [m] apart, instead of
+    ``side_points`` (0: the side-points rule). The side-points rule leaves 0.33 m between the
+    front's three points, where a wall's end or a one-cell speck of a SLAM map slips in: the
+    shield's collisions on the buildings split were all of this kind (48 of 48)."""
+    check_substeps: int = 1
+    """Poses per prediction step at which the footprint is checked (1: at the step's end, as
+    the thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving
+    diagonally can cut a wall's corner between two checked poses."""
     map_margin: float = 0.0
     """The map's walls are grown by this [m] for the check (the thesis: 0). The grid quantises
     it to whole cells: any margin up to 0.05 m grows the walls by one cell, which made 1.0 m
@@ -115,6 +124,13 @@ class PlannerParams:
     part of the recovery: the profiles' speed model is the thesis's forward one (§4.2, u1 ≥ 0)
     and the laser sees only forward, so a reverse manoeuvre would be driven blind on a model
     nobody identified."""
+    resume_margin: float = 0.05
+    """While waiting (``wait_time``) a candidate counts as clear only with the checked footprint
+    grown by this [m] on every side: the chair stopped because everything it could do came too
+    close, and a plan that clears only by the prediction's last centimetres from there (the
+    wheels now straight, the speed from standstill) is one the odometry error and the steering
+    lag turn into a collision. Measured without it (0.0): DoorToCorridor 3 collisions in 3
+    seeds with a 5 s wait."""
     min_measured_speed: float = 0.05
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
     delay_aware: bool = False
@@ -148,6 +164,7 @@ class PlannerParams:
             "feedback_steps",
             "side_points",
             "predict_periods",
+            "check_substeps",
         ):
             v = getattr(self, name)
             check(isinstance(v, int) and v >= 1, name, v, "must be an integer >= 1")
@@ -181,6 +198,8 @@ class PlannerParams:
         )
         check_finite("clearance_cap", self.clearance_cap, positive=True)
         check_finite("wait_time", self.wait_time, nonneg=True)
+        check_finite("point_spacing", self.point_spacing, nonneg=True)
+        check_finite("resume_margin", self.resume_margin, nonneg=True)
         for name in ("j1", "j2", "j3", "j4", "dl_floor", "min_measured_speed", "tail_penalty"):
             check_finite(name, getattr(self, name), nonneg=True)
         check(

@@ -40,26 +40,52 @@ from trax_gym.planner.rollout import (
 )
 
 
-def footprint_checkpoints(profile, scale: float = 1.0, side_points: int = 1) -> np.ndarray:
+def footprint_checkpoints(
+    profile,
+    scale: float = 1.0,
+    side_points: int = 1,
+    margin: float = 0.0,
+    spacing: float = 0.0,
+) -> np.ndarray:
     """The checked footprint points in the body frame [k, 2] (§5.5).
 
     With ``side_points = 1`` these are the thesis's 7 points: the 4 corners, the middle of each
     long side, the middle of the front. More side points spread evenly along each long side
     (and add the middle of the rear) close the gaps an obstacle thinner than the spacing could
-    slip through. Scaled by ``scale`` about the footprint's centre.
+    slip through. With ``spacing`` > 0 instead: the corners and points along all four sides no
+    more than ``spacing`` [m] apart (after scaling). The footprint is first grown by
+    ``margin`` [m] on every side, then scaled by ``scale`` about its centre.
     """
     g = profile.geometry
-    x0, x1, w = -g.rear_overhang, g.front, 0.5 * g.width
+    x0, x1, w = -g.rear_overhang - margin, g.front + margin, 0.5 * g.width + margin
     xm = 0.5 * (x0 + x1)
-    pts = [[x0, -w], [x1, -w], [x1, w], [x0, w], [x1, 0.0]]
-    for x in np.linspace(x0, x1, side_points + 2)[1:-1]:
-        pts += [[x, -w], [x, w]]
-    if side_points > 1:
-        pts.append([x0, 0.0])
-    out = np.array(pts)
+    if spacing > 0:
+        corners = np.array([[x0, -w], [x1, -w], [x1, w], [x0, w]])
+        sides = []
+        for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
+            n = max(1, math.ceil(float(np.hypot(*(b - a))) * scale / spacing))
+            sides.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
+        out = np.concatenate(sides)
+    else:
+        pts = [[x0, -w], [x1, -w], [x1, w], [x0, w], [x1, 0.0]]
+        for x in np.linspace(x0, x1, side_points + 2)[1:-1]:
+            pts += [[x, -w], [x, w]]
+        if side_points > 1:
+            pts.append([x0, 0.0])
+        out = np.array(pts)
     out[:, 0] = xm + scale * (out[:, 0] - xm)
     out[:, 1] *= scale
     return out
+
+
+def covering_discs(points: np.ndarray, count: int = 3) -> tuple[np.ndarray, float]:
+    """Centres [count, 2] and radius [m] of ``count`` equal discs along the long axis of the
+    bounding rectangle of body-frame ``points`` [k, 2] that together cover the rectangle."""
+    (x0, y0), (x1, y1) = points.min(axis=0), points.max(axis=0)
+    half = 0.5 * (x1 - x0) / count
+    xs = x0 + half * (2 * np.arange(count) + 1)
+    centres = np.column_stack((xs, np.full(count, 0.5 * (y0 + y1))))
+    return centres, float(math.hypot(half, 0.5 * (y1 - y0)))
 
 
 def seven_points(profile, scale: float = 1.0) -> np.ndarray:
@@ -97,7 +123,12 @@ class BaseTrajectoryPlanner(Agent):
         self._steering = prof.steering
         self._wheelbase = prof.geometry.wheelbase
         self._dt = p.predict_periods / prof.rates.control_hz  # one prediction step [s]
-        self._body = footprint_checkpoints(prof, p.footprint_scale, p.side_points)
+        self._body = footprint_checkpoints(
+            prof, p.footprint_scale, p.side_points, spacing=p.point_spacing
+        )
+        self._body_resume = footprint_checkpoints(
+            prof, p.footprint_scale, p.side_points, p.resume_margin, p.point_spacing
+        )
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
         phi_levels = np.clip(
@@ -126,10 +157,23 @@ class BaseTrajectoryPlanner(Agent):
         self._map_occ = np.ascontiguousarray(grid.occupied)
         if p.map_margin > 0:  # walls grown by the margin, once
             self._map_occ = np.ascontiguousarray(grid.clearance_field < p.map_margin)
-        # The clearance field of the criterion's J4 (map, capped; the laser layer brushed in).
+        # The clearance field (map, capped; the laser layer brushed in each replanning): for
+        # the criterion's J4, and for skipping the point check where the covering discs are
+        # clear (with the outline's many points).
+        self._use_field = p.j4 > 0 or p.point_spacing > 0
+        self._discs = np.zeros((0, 2))
+        self._disc_clear = (0.0, 0.0)  # needed at the disc centres: driving, resuming
+        self._field_cap = p.clearance_cap
+        if p.point_spacing > 0:
+            # the field is exact to its cells' size; a marked return reaches a cell further
+            error = 2.0 * grid.resolution + (p.clearance_cap if p.j4 > 0 else 0.0)
+            self._discs, r = covering_discs(self._body)
+            _, r_resume = covering_discs(self._body_resume)
+            self._disc_clear = (r + error, r_resume + error)
+            self._field_cap = max(p.clearance_cap, r_resume + error)
         self._clear_base = np.zeros((1, 1), dtype=np.float32)
-        if p.j4 > 0:
-            base = np.minimum(grid.clearance_field - p.map_margin, p.clearance_cap)
+        if self._use_field:
+            base = np.minimum(grid.clearance_field - p.map_margin, self._field_cap)
             self._clear_base = np.ascontiguousarray(np.maximum(base, 0.0), dtype=np.float32)
         self.clearance = self._clear_base.copy()
         """The clearance field [m] of the last replanning (map and laser layer, capped)."""
@@ -257,7 +301,7 @@ class BaseTrajectoryPlanner(Agent):
             points = np.concatenate(self._memory)
         occ = self._map_occ.copy()
         mark_obstacles(occ, *self._grid_args, points[:, 0], points[:, 1], p.obstacle_radius)
-        if p.j4 > 0:  # the clearance field: undo the last brush, brush these points
+        if self._use_field:  # the clearance field: undo the last brush, brush these points
             for xy, restore in ((self._brushed, True), (points, False)):
                 brush_clearance(
                     self.clearance,
@@ -266,7 +310,7 @@ class BaseTrajectoryPlanner(Agent):
                     np.ascontiguousarray(xy[:, 0]),
                     np.ascontiguousarray(xy[:, 1]),
                     p.obstacle_radius,
-                    p.clearance_cap,
+                    self._field_cap,
                     restore,
                 )
             self._brushed = points
@@ -287,7 +331,7 @@ class BaseTrajectoryPlanner(Agent):
             self._dt,
             self._wheelbase,
             tan_phi,
-            self._body,
+            self._body if self.waited is None else self._body_resume,
             occ,
             *self._grid_args,
             *self._path_args,
@@ -303,6 +347,9 @@ class BaseTrajectoryPlanner(Agent):
             self.clearance,
             p.j4,
             p.clearance_cap,
+            self._discs,
+            self._disc_clear[0 if self.waited is None else 1],
+            p.check_substeps,
             *out,
             self._no_poses if poses is None else poses,
         )

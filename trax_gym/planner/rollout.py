@@ -46,6 +46,34 @@ def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
 
 
 @njit(cache=True)
+def _footprint_check(
+    occ, clear, resolution, ox, oy, cos_m, sin_m, body, discs, disc_clear, with_j4, x, y, th, d_min
+):
+    """(hit, d_min): whether a footprint point at pose (x, y, θ) is on an occupied cell (or off
+    the grid), and ``d_min`` lowered to the points' least clearance when ``with_j4``; the points
+    are skipped where every covering disc reads at least ``disc_clear`` (see
+    :func:`evaluate_candidates`)."""
+    ct, st = math.cos(th), math.sin(th)
+    free = discs.shape[0] > 0
+    for q in range(discs.shape[0]):
+        qx, qy = discs[q, 0], discs[q, 1]
+        qx, qy = x + ct * qx - st * qy, y + st * qx + ct * qy
+        if cell_value(clear, resolution, ox, oy, cos_m, sin_m, qx, qy, 0.0) < disc_clear:
+            free = False
+            break
+    if free:
+        return False, d_min
+    for p in range(body.shape[0]):
+        bx, by = body[p, 0], body[p, 1]
+        px, py = x + ct * bx - st * by, y + st * bx + ct * by
+        if _occupied(occ, resolution, ox, oy, cos_m, sin_m, px, py):
+            return True, d_min
+        if with_j4:
+            d_min = min(d_min, cell_value(clear, resolution, ox, oy, cos_m, sin_m, px, py, 0.0))
+    return False, d_min
+
+
+@njit(cache=True)
 def evaluate_candidates(
     start,
     speed,
@@ -74,6 +102,9 @@ def evaluate_candidates(
     clear,
     j4,
     clear_cap,
+    discs,
+    disc_clear,
+    substeps,
     score,
     collided,
     end_pose,
@@ -91,7 +122,14 @@ def evaluate_candidates(
     unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl|
     of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols] (the grid's
     shape, clearance [m] per cell, 0 off the grid) gives each candidate the clearance term
-    j4 · min(d_min, clear_cap) / clear_cap; with j4 = 0 it is not read (pass any 2-D array).
+    j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the centres of
+    discs that cover the footprint points: at a pose where ``clear`` reads at least
+    ``disc_clear`` at every disc centre (the discs' radius plus the field's error, plus
+    clear_cap with j4 > 0) the points are not checked — nothing is near them — which gives the
+    same verdicts, and the same J4, as checking them. Pass D = 0 to check every point, and
+    with j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
+    ``substeps`` poses along each step (its end and, for more than 1, evenly before it): a
+    corner that moves several centimetres a step can cut a wall's corner between two poses.
     A rollout that enters the goal circle ends there (S = 1). Writes
     score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
     poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
@@ -111,19 +149,34 @@ def evaluate_candidates(
         played = horizon
         d_min = clear_cap
         for k in range(horizon):
+            x0, y0, th0 = x, y, th
             x, y, th = arc_core(x, y, th, s, s * tan_phi[c, k] / wheelbase)  # (2.15)–(2.16)
             if keep:
                 poses[c, k, 0], poses[c, k, 1], poses[c, k, 2] = x, y, th
-            ct, st = math.cos(th), math.sin(th)
-            for p in range(body_points.shape[0]):
-                bx, by = body_points[p, 0], body_points[p, 1]
-                px, py = x + ct * bx - st * by, y + st * bx + ct * by
-                if _occupied(occ, resolution, ox, oy, cos_m, sin_m, px, py):
-                    hit = True
+            for sub in range(1, substeps + 1):  # the footprint at points along the step
+                xs, ys, ths = x, y, th
+                if sub < substeps:
+                    part = s * sub / substeps
+                    xs, ys, ths = arc_core(x0, y0, th0, part, part * tan_phi[c, k] / wheelbase)
+                hit, d_min = _footprint_check(
+                    occ,
+                    clear,
+                    resolution,
+                    ox,
+                    oy,
+                    cos_m,
+                    sin_m,
+                    body_points,
+                    discs,
+                    disc_clear,
+                    j4 > 0.0,
+                    xs,
+                    ys,
+                    ths,
+                    d_min,
+                )
+                if hit:
                     break
-                if j4 > 0.0:
-                    d = cell_value(clear, resolution, ox, oy, cos_m, sin_m, px, py, 0.0)
-                    d_min = min(d_min, d)
             if hit:
                 played = k
                 break
