@@ -35,6 +35,24 @@ footprint_scale: 1.0
 # in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall of the maps plus
 # a cell.
 side_points: 8
+# Check points all round the footprint's outline, no more than this [m] apart (a map cell),
+# instead of ``side_points`` (0: the side-points rule). The side-points rule leaves 0.33 m between
+# the front's three points, where a wall's end or a one-cell speck of a SLAM map slips in: every
+# collision of the planner on RealHospital (5 of 5, the front edge 0.26 m off the centre line on a
+# mapped speck) and of the shield on the buildings split (48 of 48) was of this kind. With it (and
+# ``check_substeps`` 3, ``obstacle_radius`` 0.04; 3 seeds each, against the side points' runs):
+# RealHospital 3/3 (was 0/5, 5 collisions), RealDepot 3/3, RealApartment 1/3 (1/5), RealRilo 3
+# collisions (5 of 5: a diagonal wall the route runs beside, passed at no margin with 1–2 cm of
+# odometry drift); the seven thesis scenarios other than OfficeLoop 3/3 each, OfficeLoop 2/3
+# (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36 2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs
+# covering the footprint are clear, the points are skipped: a replanning costs 0.58 times the side
+# points' (planner_speed.py).
+point_spacing: 0.05
+# Poses per prediction step at which the footprint is checked (1: at the step's end, as the
+# thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving diagonally can cut
+# a wall's corner between two checked poses (RealRilo: the front corner into a diagonal wall with
+# every point checked at the step's end); with 3, 2 cm apart.
+check_substeps: 3
 # The map's walls are grown by this [m] for the check (the thesis: 0). The grid quantises it to
 # whole cells: any margin up to 0.05 m grows the walls by one cell, which made 1.0 m doors
 # impossible to enter from a corridor (0 of 8 CorridorToDoor runs, against 20 of 20 without). The
@@ -44,8 +62,11 @@ side_points: 8
 # of CorridorToDoor's door — the trade-off the thesis names (§5.5).
 map_margin: 0.0
 # Laser returns mark the cells within this radius [m] in the local layer: neighbouring returns
-# from one obstacle merge into a wall the checked points cannot slip through.
-obstacle_radius: 0.08
+# from one obstacle merge into a wall the checked points cannot slip through. Returns 1° apart are
+# 3.5 cm apart at 2 m, so 0.04 m merges them; 0.08 (the value with the side points, whose gaps it
+# had to close) with the outline's points made the ladder's boxes impassable: Ladder24 1/3,
+# Ladder30 2/3, Ladder36 0/3, all stops in front of a box.
+obstacle_radius: 0.04
 # Obstacle returns of this many previous replanning scans stay in the layer (in the odometry
 # frame, then dropped): 0 is the thesis's layer from the current scan only; more remembers a chair
 # the chair is passing, which the forward-looking laser no longer sees.
@@ -62,6 +83,20 @@ j1: 1.0
 j2: 5.0
 # Weight of the predicted segment switch S (5.8): progress along the path.
 j3: 1.0
+# Weight of the clearance term J4 min(d_min, d_cap) / d_cap, not the thesis's (0 there): d_min [m]
+# is the smallest clearance of any checked footprint point to the map or the laser layer over the
+# rollout. Without it every clear candidate is as good as another however close it passes a jamb,
+# and the criterion picks the one that hugs the line. Off, because measured it did not pay: with
+# the side points, 1.0 and d_cap 0.2 (3–4 seeds) CorridorToDoor 4/4 (3/4 without) but Ladder24
+# 2/3, Ladder36 0/3 and OfficeLoop 0/4 (stops; 4/4 without): the minimum over the rollout also
+# scores down every candidate that enters a narrow passage, against one that turns away. With the
+# outline's points, 0.5 and d_cap 0.1: RealRilo 1/3 and no collision (3 collisions without),
+# Ladder30 3/3, but Ladder36 0/3 and OfficeLoop 0/3. A term that compares candidates at equal
+# progress is what would be needed.
+j4: 0.0
+# d_cap [m]: clearance beyond this scores no more (a chair 1.0 m wide in a 1.4 m corridor has 0.2
+# m a side when centred).
+clearance_cap: 0.2
 # |γ| below which f = 1 (5.9) [rad].
 alpha: 0.2
 # |γ| below which f = 0.5 (5.9) [rad].
@@ -79,6 +114,19 @@ feedback_steps: 3
 # The planner stops when its estimate is within this fraction of the goal circle's radius, so that
 # a few centimetres of odometry error do not leave it just outside.
 finish_fraction: 0.5
+# Recovery when no candidate is clear [s]: the chair stops and waits this long, replanning every
+# ``replan_steps`` control periods on fresh scans (the remembered returns age out of the layer, a
+# moved obstacle is seen gone, the prediction starts from standstill), before it calls for help
+# (status STOPPED); 0 is the thesis's stop at once (§5.7). Backing out is not part of the
+# recovery: the profiles' speed model is the thesis's forward one (§4.2, u1 ≥ 0) and the laser
+# sees only forward, so a reverse manoeuvre would be driven blind on a model nobody identified.
+wait_time: 0.0
+# While waiting (``wait_time``) a candidate counts as clear only with the checked footprint grown
+# by this [m] on every side: the chair stopped because everything it could do came too close, and
+# a plan that clears only by the prediction's last centimetres from there (the wheels now
+# straight, the speed from standstill) is one the odometry error and the steering lag turn into a
+# collision. Measured without it (0.0): DoorToCorridor 3 collisions in 3 seeds with a 5 s wait.
+resume_margin: 0.05
 # Below this mean measured speed [m/s] the planner predicts with the intended speed.
 min_measured_speed: 0.05
 # Predict with the controller's lags from the profile it is given (an identified profile improves

@@ -7,9 +7,9 @@ check and criterion of every candidate (BaseTrajectoryPlanner.replan). Scene: Ch
 (seed 3) a few metres in, the trax profile. Three sizes: 2,000 candidates over a 56-step horizon
 (the first 2,000 of a 7-angle, 4-piece tree), the default tree (PlannerParams()), each also
 ``delay_aware`` (the wheels predicted behind the steering delay and slew), and the thesis-sized
-tree (THESIS_SIZED); the default tree with points all round the outline 0.05 m apart
-(``point_spacing``) and with the clearance term (``j4``). Medians over ``--cycles`` cycles;
-the last line is one JSON object.
+tree (THESIS_SIZED); the default tree (points all round the outline, ``point_spacing``,
+checked 3 times a step) against the side-points check it replaced, and with the clearance
+term (``j4``). Medians over ``--cycles`` cycles; the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -84,8 +84,9 @@ def main() -> None:
         "replan_ms_default_delay_aware": BaseTrajectoryPlanner(
             prior, replace(PlannerParams(), delay_aware=True)
         ),
-        "replan_ms_default_outline": BaseTrajectoryPlanner(
-            prior, replace(PlannerParams(), point_spacing=0.05)
+        "replan_ms_default_side_points": BaseTrajectoryPlanner(
+            prior,
+            replace(PlannerParams(), point_spacing=0.0, check_substeps=1, obstacle_radius=0.08),
         ),
         "replan_ms_default_clearance": BaseTrajectoryPlanner(
             prior, replace(PlannerParams(), j4=1.0)
@@ -109,10 +110,17 @@ def main() -> None:
         ratio = results[f"replan_ms_{size}_delay_aware"] / results[f"replan_ms_{size}"]
         print(f"delay-aware / thesis rollout, {size}: {ratio:.2f}")
         results[f"delay_aware_ratio_{size}"] = round(ratio, 3)
-    for variant in ("outline", "clearance"):
-        ratio = results[f"replan_ms_default_{variant}"] / results["replan_ms_default"]
-        print(f"{variant} / side points, default tree: {ratio:.2f}")
-        results[f"{variant}_ratio_default"] = round(ratio, 3)
+    ratios = {
+        "outline_ratio_default": results["replan_ms_default"]
+        / results["replan_ms_default_side_points"],
+        "clearance_ratio_default": results["replan_ms_default_clearance"]
+        / results["replan_ms_default"],
+    }
+    print(
+        f"outline (the default) / side points, default tree: {ratios['outline_ratio_default']:.2f}"
+    )
+    print(f"with J4 / without, default tree: {ratios['clearance_ratio_default']:.2f}")
+    results.update({k: round(v, 3) for k, v in ratios.items()})
     print(json.dumps(results))
 
 

@@ -105,13 +105,29 @@ def torch_actor(agent) -> None:
         agent.actor = _TorchActor(load_policy(agent.folder)[0])
 
 
+PLANNER_PARAMS = REFERENCE / "base_trajectory.yaml"
+"""The planner's parameters the reference was driven with: the shipped ones may be retuned since
+(what this harness compares is the simulator, not the planner)."""
+
+
+def make_reference_agent(agent_name: str, prior: Prior):
+    """The agent as the reference drove: the planner with :data:`PLANNER_PARAMS`, a learned
+    policy by its torch model (:func:`torch_actor`), any other agent as registered."""
+    if agent_name == "base-trajectory":
+        from trax_gym.planner import BaseTrajectoryPlanner, PlannerParams
+
+        return BaseTrajectoryPlanner(prior, PlannerParams.from_yaml(PLANNER_PARAMS))
+    agent = make_agent(agent_name, prior)
+    torch_actor(agent)
+    return agent
+
+
 def record_episode(scenario: str, agent_name: str, index: int = 0, steps: int = STEPS) -> dict:
     """One seeded episode (the benchmark's seed), its per-step table and its events."""
     env = gym.make(f"trax_gym/{scenario}-v0")
     seed = episode_seed(scenario, agent_name, index)
     obs, info = env.reset(seed=seed)
-    agent = make_agent(agent_name, Prior.from_scenario(env.unwrapped.scenario))  # type: ignore[attr-defined]
-    torch_actor(agent)
+    agent = make_reference_agent(agent_name, Prior.from_scenario(env.unwrapped.scenario))  # type: ignore[attr-defined]
     agent.reset()
     rows = [_row(obs, info, 0.0)]
     contacts: list[list] = []

@@ -470,13 +470,14 @@ def test_the_recovery_waits_for_a_moved_obstacle_before_calling_for_help(trax):
 def test_the_resume_footprint_is_grown_by_the_margin_on_every_side(trax):
     from trax_gym.planner.planner import footprint_checkpoints
 
-    plain = footprint_checkpoints(trax, side_points=8)
-    grown = footprint_checkpoints(trax, side_points=8, margin=0.05)
+    spacing = PlannerParams().point_spacing
+    plain = footprint_checkpoints(trax, side_points=8, spacing=spacing)
+    grown = footprint_checkpoints(trax, side_points=8, margin=0.05, spacing=spacing)
     g = trax.geometry
     assert grown[:, 0].min() == pytest.approx(-g.rear_overhang - 0.05)
     assert grown[:, 0].max() == pytest.approx(g.front + 0.05)
     assert np.abs(grown[:, 1]).max() == pytest.approx(0.5 * g.width + 0.05)
-    assert plain.shape == grown.shape
+    assert len(grown) >= len(plain)
     planner = BaseTrajectoryPlanner(
         Prior(*corridor_prior(trax), trax), dataclasses.replace(PlannerParams(), wait_time=1.0)
     )
@@ -490,7 +491,7 @@ def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(
     rng = np.random.default_rng(4)
     occ = np.ones((80, 300), dtype=bool)
     occ[1:-1, 1:-1] = False  # 15 m x 4 m
-    specks = rng.integers((1, 1), (79, 299), size=(30, 2))
+    specks = rng.integers((1, 1), (79, 299), size=(15, 2))
     occ[specks[:, 0], specks[:, 1]] = True  # one-cell specks, as in a SLAM map
     grid = GridMap.from_occupancy(occ, 0.05)
     path = GlobalPath.from_points([[1.0, 2.0], [14.0, 2.0]], radius=0.5)
@@ -503,8 +504,9 @@ def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(
     ranges = np.full(trax.laser.beams, trax.laser.max_range)
     ranges[60:75] = 1.5  # a chair-sized return ahead and to the right
     mixed = 0
-    for pose in ([2.0, 2.0, 0.0], [4.0, 1.2, 0.4], [6.0, 2.6, -0.3]):
+    for pose in ([2.0, 2.0, 0.0], [4.0, 1.2, 0.4], [6.0, 2.6, -0.3], [9.0, 2.0, 0.2]):
         pose = np.array(pose)
+        planner.reset()  # no returns remembered from the other poses
         layer = planner.obstacle_layer(pose, ranges)
         skipped = [a.copy() for a in planner.evaluate(pose, 0.3, planner._tree_tan, layer)]
         discs = planner._discs

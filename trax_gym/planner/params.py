@@ -54,15 +54,24 @@ class PlannerParams:
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
     chair turns in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall
     of the maps plus a cell."""
-    point_spacing: float = 0.0
-    """Check points all round the footprint's outline, no more than this [m] apart, instead of
-    ``side_points`` (0: the side-points rule). The side-points rule leaves 0.33 m between the
-    front's three points, where a wall's end or a one-cell speck of a SLAM map slips in: the
-    shield's collisions on the buildings split were all of this kind (48 of 48)."""
-    check_substeps: int = 1
+    point_spacing: float = 0.05
+    """Check points all round the footprint's outline, no more than this [m] apart (a map cell),
+    instead of ``side_points`` (0: the side-points rule). The side-points rule leaves 0.33 m
+    between the front's three points, where a wall's end or a one-cell speck of a SLAM map slips
+    in: every collision of the planner on RealHospital (5 of 5, the front edge 0.26 m off the
+    centre line on a mapped speck) and of the shield on the buildings split (48 of 48) was of
+    this kind. With it (and ``check_substeps`` 3, ``obstacle_radius`` 0.04; 3 seeds each,
+    against the side points' runs): RealHospital 3/3 (was 0/5, 5 collisions), RealDepot 3/3,
+    RealApartment 1/3 (1/5), RealRilo 3 collisions (5 of 5: a diagonal wall the route runs
+    beside, passed at no margin with 1–2 cm of odometry drift); the seven thesis scenarios
+    other than OfficeLoop 3/3 each, OfficeLoop 2/3 (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36
+    2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs covering the footprint are clear, the
+    points are skipped: a replanning costs 0.58 times the side points' (planner_speed.py)."""
+    check_substeps: int = 3
     """Poses per prediction step at which the footprint is checked (1: at the step's end, as
     the thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving
-    diagonally can cut a wall's corner between two checked poses."""
+    diagonally can cut a wall's corner between two checked poses (RealRilo: the front corner
+    into a diagonal wall with every point checked at the step's end); with 3, 2 cm apart."""
     map_margin: float = 0.0
     """The map's walls are grown by this [m] for the check (the thesis: 0). The grid quantises
     it to whole cells: any margin up to 0.05 m grows the walls by one cell, which made 1.0 m
@@ -71,9 +80,13 @@ class PlannerParams:
     tries, and its prediction, blind to steering delay and odometry error, scrapes a jamb in
     40 % of the runs. Growing the footprint instead (``footprint_scale`` 1.06) makes it stop
     there, and also in front of CorridorToDoor's door — the trade-off the thesis names (§5.5)."""
-    obstacle_radius: float = 0.08
+    obstacle_radius: float = 0.04
     """Laser returns mark the cells within this radius [m] in the local layer: neighbouring
-    returns from one obstacle merge into a wall the checked points cannot slip through."""
+    returns from one obstacle merge into a wall the checked points cannot slip through. Returns
+    1° apart are 3.5 cm apart at 2 m, so 0.04 m merges them; 0.08 (the value with the side
+    points, whose gaps it had to close) with the outline's points made the ladder's boxes
+    impassable: Ladder24 1/3, Ladder30 2/3, Ladder36 0/3, stops (one looked at: 0.9 m before a
+    box the 0.04 m layer lets it pass)."""
     scan_memory: int = 8
     """Obstacle returns of this many previous replanning scans stay in the layer (in the
     odometry frame, then dropped): 0 is the thesis's layer from the current scan only; more
@@ -94,8 +107,13 @@ class PlannerParams:
     """Weight of the clearance term J4 min(d_min, d_cap) / d_cap, not the thesis's (0 there):
     d_min [m] is the smallest clearance of any checked footprint point to the map or the laser
     layer over the rollout. Without it every clear candidate is as good as another however
-    close it passes a jamb, and the criterion picks the one that hugs the line — through a door
-    that is the one that grazes the inner jamb."""
+    close it passes a jamb, and the criterion picks the one that hugs the line. Off, because
+    measured it did not pay: with the side points, 1.0 and d_cap 0.2 (3–4 seeds) CorridorToDoor
+    4/4 (3/4 without) but Ladder24 2/3, Ladder36 0/3 and OfficeLoop 0/4 (stops; 4/4 without):
+    the minimum over the rollout also scores down every candidate that enters a narrow passage,
+    against one that turns away. With the outline's points, 0.5 and d_cap 0.1: RealRilo 1/3
+    and no collision (3 collisions without), Ladder30 3/3, but Ladder36 0/3 and OfficeLoop 0/3.
+    A term that compares candidates at equal progress is what would be needed."""
     clearance_cap: float = 0.2
     """d_cap [m]: clearance beyond this scores no more (a chair 1.0 m wide in a 1.4 m corridor
     has 0.2 m a side when centred)."""
@@ -258,6 +276,9 @@ THESIS_SIZED = PlannerParams(
     hard_horizon=0,
     delay_aware=False,
     j4=0.0,
+    point_spacing=0.0,
+    check_substeps=1,
+    obstacle_radius=0.08,
 )
 """The thesis as written: a small tree like Fig. 5.2 (5 angles in 2 pieces = 25 base
 trajectories) and the 7-point check against the plain map, the wheels predicted at the commanded
