@@ -45,8 +45,9 @@ side_points: 8
 # collisions (5 of 5: a diagonal wall the route runs beside, passed at no margin with 1–2 cm of
 # odometry drift); the seven thesis scenarios other than OfficeLoop 3/3 each, OfficeLoop 2/3
 # (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36 2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs
-# covering the footprint are clear, the points are skipped: a replanning costs 0.58 times the side
-# points' (planner_speed.py).
+# covering the footprint are clear, the points are skipped; still, with ``check_substeps`` 3 a
+# replanning costs 1.75 times the side points' (benchmarks/planner_speed.py on an idle machine:
+# the default tree 71 ms against 41 ms, 2,000 × 56 candidates 22.5 ms against about 15 ms).
 point_spacing: 0.05
 # Poses per prediction step at which the footprint is checked (1: at the step's end, as the
 # thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving diagonally can cut
@@ -65,7 +66,8 @@ map_margin: 0.0
 # from one obstacle merge into a wall the checked points cannot slip through. Returns 1° apart are
 # 3.5 cm apart at 2 m, so 0.04 m merges them; 0.08 (the value with the side points, whose gaps it
 # had to close) with the outline's points made the ladder's boxes impassable: Ladder24 1/3,
-# Ladder30 2/3, Ladder36 0/3, all stops in front of a box.
+# Ladder30 2/3, Ladder36 0/3, stops (one looked at: 0.9 m before a box the 0.04 m layer lets it
+# pass).
 obstacle_radius: 0.04
 # Obstacle returns of this many previous replanning scans stay in the layer (in the odometry
 # frame, then dropped): 0 is the thesis's layer from the current scan only; more remembers a chair

@@ -45,7 +45,7 @@ def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
     return cell_value(occ, resolution, ox, oy, cos_m, sin_m, x, y, True)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _footprint_check(
     occ, clear, resolution, ox, oy, cos_m, sin_m, body, discs, disc_clear, with_j4, x, y, th, d_min
 ):
