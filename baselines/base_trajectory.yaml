@@ -128,6 +128,9 @@ wait_time: 0.0
 # a plan that clears only by the prediction's last centimetres from there (the wheels now
 # straight, the speed from standstill) is one the odometry error and the steering lag turn into a
 # collision. Measured without it (0.0): DoorToCorridor 3 collisions in 3 seeds with a 5 s wait.
+# With it and a 5 s wait (3 seeds, the outline's check): DoorToCorridor and CorridorToDoor 3/3,
+# RealApartment 2/3, Ladder36 1/3, Ladder30 1/3 with a collision after a wait — which is why
+# ``wait_time`` stays 0.
 resume_margin: 0.05
 # Below this mean measured speed [m/s] the planner predicts with the intended speed.
 min_measured_speed: 0.05
