@@ -16,6 +16,7 @@ from numba import njit
 from trax_gym.agents.base import Prior, laser_returns
 from trax_gym.agents.tracking import Tracker, lookahead_point
 from trax_gym.models.kinematics import wrap_angle
+from trax_gym.planner.rollout import cell_value
 
 
 @njit(cache=True)
@@ -28,7 +29,6 @@ def sweep_distances(poses, outline, field, resolution, ox, oy, cos_m, sin_m, poi
     (rear x, front x, half width). Writes out[c, k, 0] the least map clearance of the outline
     and out[c, k, 1] the least distance of a point to the rectangle (inf without points).
     """
-    rows, cols = field.shape
     x0, x1, hw = box[0], box[1], box[2]
     for c in range(poses.shape[0]):
         for k in range(poses.shape[1]):
@@ -37,12 +37,8 @@ def sweep_distances(poses, outline, field, resolution, ox, oy, cos_m, sin_m, poi
             wall = np.inf
             for p in range(outline.shape[0]):
                 bx, by = outline[p, 0], outline[p, 1]
-                dx = x + ct * bx - st * by - ox
-                dy = y + st * bx + ct * by - oy
-                col = math.floor((cos_m * dx + sin_m * dy) / resolution)
-                row = math.floor((-sin_m * dx + cos_m * dy) / resolution)
-                v = field[row, col] if 0 <= row < rows and 0 <= col < cols else 0.0
-                wall = min(wall, v)
+                px, py = x + ct * bx - st * by, y + st * bx + ct * by
+                wall = min(wall, cell_value(field, resolution, ox, oy, cos_m, sin_m, px, py, 0.0))
             near = np.inf
             for j in range(points.shape[0]):
                 dx, dy = points[j, 0] - x, points[j, 1] - y

@@ -232,9 +232,9 @@ class BaseTrajectoryPlanner(Agent):
             )
             self._step_in_plan = 0
             if self.plan is None:
-                hz = self.prior.profile.rates.control_hz
-                if (self.waited or 0) < self.params.wait_time * hz:
-                    self.waited = self.waited or 0  # wait, then look again
+                waited = 0 if self.waited is None else self.waited
+                if waited < self.params.wait_time * self.prior.profile.rates.control_hz:
+                    self.waited = waited  # wait, then look again
                     return self._stopped_command()
                 self.status = Status.STOPPED  # no clear path: stop and call for help
                 return STOP.copy()

@@ -27,13 +27,20 @@ from trax_gym.maps.path import segment_frame_core, switch_segment_core
 from trax_gym.models.kinematics import arc_core, wrap_core
 
 
+@njit(cache=True, inline="always")
+def grid_coords(resolution, ox, oy, cos_m, sin_m, x, y):
+    """World point (x, y) in the grid's frame, in cells: (gx, gy), the column and the row as
+    real numbers (cell (r, c) spans [c, c + 1) × [r, r + 1))."""
+    dx, dy = x - ox, y - oy
+    return (cos_m * dx + sin_m * dy) / resolution, (-sin_m * dx + cos_m * dy) / resolution
+
+
 @njit(cache=True)
 def cell_value(field, resolution, ox, oy, cos_m, sin_m, x, y, outside):
     """The value of the grid ``field`` at world point (x, y), or ``outside`` off the grid: the one
     cell lookup of the compiled agents (the planner's, the shield's and MPPI's rollouts)."""
-    dx, dy = x - ox, y - oy
-    col = math.floor((cos_m * dx + sin_m * dy) / resolution)
-    row = math.floor((-sin_m * dx + cos_m * dy) / resolution)
+    gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, x, y)
+    col, row = math.floor(gx), math.floor(gy)
     if row < 0 or row >= field.shape[0] or col < 0 or col >= field.shape[1]:
         return outside
     return field[row, col]
@@ -217,9 +224,7 @@ def mark_obstacles(occ, resolution, ox, oy, cos_m, sin_m, xs, ys, radius):
     reach = math.ceil(radius / resolution)
     r2 = (radius / resolution + 0.5) ** 2
     for i in range(xs.shape[0]):
-        dx, dy = xs[i] - ox, ys[i] - oy
-        gx = (cos_m * dx + sin_m * dy) / resolution
-        gy = (-sin_m * dx + cos_m * dy) / resolution
+        gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, xs[i], ys[i])
         col0, row0 = math.floor(gx), math.floor(gy)
         for dr in range(-reach, reach + 1):
             row = row0 + dr
@@ -243,9 +248,7 @@ def brush_clearance(clear, base, resolution, ox, oy, cos_m, sin_m, xs, ys, radiu
     rows, cols = clear.shape
     reach = math.ceil((radius + cap) / resolution)
     for i in range(xs.shape[0]):
-        dx, dy = xs[i] - ox, ys[i] - oy
-        gx = (cos_m * dx + sin_m * dy) / resolution
-        gy = (-sin_m * dx + cos_m * dy) / resolution
+        gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, xs[i], ys[i])
         col0, row0 = math.floor(gx), math.floor(gy)
         for dr in range(-reach, reach + 1):
             row = row0 + dr
