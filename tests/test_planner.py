@@ -234,6 +234,16 @@ def test_params_are_validated():
         PlannerParams(horizon=56, pieces=5)
     with pytest.raises(ConfigError, match="feedback"):
         PlannerParams(feedback=(1.0, -1.0, 0.5))
+    for field, value in (
+        ("point_spacing", -1.0),
+        ("check_substeps", 0),
+        ("wait_time", math.nan),
+        ("resume_margin", -0.1),
+        ("clearance_cap", 0.0),
+        ("j4", math.inf),
+    ):
+        with pytest.raises(ConfigError, match=field):
+            PlannerParams(**{field: value})
     assert PlannerParams().n_base_trajectories == 9**4
     assert math.isfinite(THESIS_SIZED.j1)
 
