@@ -21,6 +21,8 @@ class ControlError(ValueError):
 
 def validate_controls(u1: object, u2: object) -> tuple[float, float]:
     """(u1, u2) as floats, or ControlError naming the bad value; nothing is applied on error."""
+    if type(u1) is float and type(u2) is float and math.isfinite(u1) and math.isfinite(u2):
+        return u1, u2  # the common case, without the loop
     out = []
     for name, value in (("u1", u1), ("u2", u2)):
         try:

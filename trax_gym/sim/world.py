@@ -189,6 +189,37 @@ def footprint_clearance_kernel(
     return best - half_gap
 
 
+@njit(cache=True)
+def free_period_kernel(
+    field, frame, outline, half_gap, r_max, circles, segments,
+    x, y, a, vx, vy, w, disp, dt, poses, commands, leaf, verts,
+):  # fmt: skip
+    """One period on the fast path if it is contact-free: the footprint's clearance at the
+    start pose (:func:`footprint_clearance_kernel`, ``frame`` the map frame as
+    ``GridMap.frame`` gives it) against the period's reach (:func:`free_arc_kernel`, on a copy
+    of ``leaf``). Returns (free, vx, vy, ω, last): where free, ``poses``, ``commands`` and
+    ``leaf`` hold the period's steps as free_arc_kernel leaves them; where not, ``leaf`` is
+    untouched (pymunk steps the period). Also returned, for the caller to put the body there
+    without reading the arrays back: the end pose (x, y, a) and, where the leaf is re-inserted
+    (last >= 0), the pose and velocity of that step (x, y, a, vx, vy)."""
+    clear = footprint_clearance_kernel(
+        field, frame[0], frame[1], frame[2], frame[3], frame[4], outline, half_gap, r_max,
+        x, y, a, circles, segments,
+    )  # fmt: skip
+    trial = leaf.copy()
+    vx, vy, w, reach, last = free_arc_kernel(
+        x, y, a, vx, vy, w, disp, dt, r_max, poses, commands, trial, verts
+    )
+    free = clear > reach + FREE_MARGIN
+    if free:
+        leaf[:] = trial
+    n = disp.shape[0]
+    k = max(last, 0) + 1  # the re-inserting step's pose (unused where last < 0)
+    end = (poses[n, 0], poses[n, 1], poses[n, 2])
+    replay = (poses[k, 0], poses[k, 1], poses[k, 2], commands[n, 0], commands[n, 1])
+    return free, vx, vy, w, last, end, replay
+
+
 @dataclass(frozen=True)
 class Obstacle:
     """An unmapped obstacle (a chair, a table, a box): seen by the laser, not in the map."""
@@ -470,6 +501,8 @@ class World:
         self.fast_path = True
         """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
         self._commands = np.empty((65, 3))
+        self._field: np.ndarray | None = None  # the clearance field, the map frame: on first use
+        self._frame = np.zeros(5)
         self.free_periods = 0
         """Periods :meth:`advance` computed on the fast path since construction."""
         self.obstacles: tuple[Obstacle, ...] = ()
@@ -531,6 +564,7 @@ class World:
         for joint, limit in ((pivot, DRIVE_FORCE), (gear, DRIVE_TORQUE)):
             joint.max_bias = 0.0
             joint.max_force = limit
+        self._cb, self._ctl = self.chair_body._body, self.control_body._body  # chipmunk's
         self._added = [self.control_body, pivot, gear, self.chair_body, self.chair_shape]
         for item in self._added:
             self.space.add(item)
@@ -564,6 +598,17 @@ class World:
         self._dynamic_peak = max(self._dynamic_peak, 1 + moving)
         self._leaf[:] = np.nan
         leaf_update_kernel(self._leaf, self._verts, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def __getstate__(self) -> dict:
+        # chipmunk's pointers do not pickle; the bodies do (pymunk pickles them), and the
+        # pointers are theirs again after unpickling.
+        state = self.__dict__.copy()
+        del state["_cb"], state["_ctl"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._cb, self._ctl = self.chair_body._body, self.control_body._body
 
     def give_back(self) -> None:
         """Hand the world to the next chair of this map and footprint (:func:`take_world`);
@@ -626,8 +671,8 @@ class World:
     @property
     def chair_pose(self) -> tuple[float, float, float]:
         """True pose (x, y, θ) of the rear-axle middle [m, m, rad]."""
-        p = self.chair_body.position
-        return p.x, p.y, self.chair_body.angle
+        p = lib.cpBodyGetPosition(self._cb)
+        return p.x, p.y, lib.cpBodyGetAngle(self._cb)
 
     def step(self, dx: float, dy: float, dtheta: float, dt: float) -> None:
         """Drive the chair by the body-frame displacement (dx, dy) [m] and turn dθ [rad] over
@@ -637,16 +682,16 @@ class World:
         set now moves the chassis during the next step, from the heading that step starts at
         (predicted from the current yaw rate): the chassis follows one physics step late.
         """
-        body = self.chair_body
-        heading = body.angle + body.angular_velocity * dt
+        cb = self._cb
+        heading = lib.cpBodyGetAngle(cb) + lib.cpBodyGetAngularVelocity(cb) * dt
         c, s = math.cos(heading), math.sin(heading)
-        control = self.control_body
-        control.velocity = ((c * dx - s * dy) / dt, (s * dx + c * dy) / dt)
-        control.angular_velocity = dtheta / dt
+        ctl = self._ctl
+        lib.cpBodySetVelocity(ctl, ((c * dx - s * dy) / dt, (s * dx + c * dy) / dt))
+        lib.cpBodySetAngularVelocity(ctl, dtheta / dt)
         self.space.step(dt)
         self._outlines_stale = True  # movable obstacles may have moved
         self.time += dt
-        body.each_arbiter(self._record_contact)
+        self.chair_body.each_arbiter(self._record_contact)
 
     def advance(self, disp: np.ndarray, dt: float, poses: np.ndarray) -> None:
         """Drive the chair through one period of physics steps of dt [s]: ``disp`` [n, 3] the
@@ -656,57 +701,39 @@ class World:
         Takes the contact-free fast path where it is exact (see the module's notes): the same
         poses, to rounding, as n calls of :meth:`step`, and no contacts.
         """
-        body = self.chair_body
-        p, v = body.position, body.velocity
-        x, y, a, w = p.x, p.y, body.angle, body.angular_velocity
-        if self.fast_path and not any(
-            b.velocity != (0.0, 0.0) or b.angular_velocity != 0.0 for b in self._movable_bodies
+        # The chassis's state through chipmunk's own accessors (pymunk's properties cost
+        # three times as much each, and they run several times a period).
+        cb = self._cb
+        p, v = lib.cpBodyGetPosition(cb), lib.cpBodyGetVelocity(cb)
+        x, y, a, w = p.x, p.y, lib.cpBodyGetAngle(cb), lib.cpBodyGetAngularVelocity(cb)
+        if self.fast_path and not (
+            self._movable_bodies
+            and any(
+                b.velocity != (0.0, 0.0) or b.angular_velocity != 0.0 for b in self._movable_bodies
+            )
         ):
-            leaf = self._leaf.copy()
-            vx, vy, w_end, reach, last = free_arc_kernel(
-                x,
-                y,
-                a,
-                v.x,
-                v.y,
-                w,
-                disp,
-                dt,
-                self._r_max,
-                poses,
-                self._commands,
-                leaf,
-                self._verts,
-            )
+            if self._field is None:
+                self._field = self.grid.clearance_field
+                self._frame = np.array(self.grid.frame, dtype=float)
             circles, segments = self.obstacle_geometry()
-            grid = self.grid
-            clear = footprint_clearance_kernel(
-                grid.clearance_field,
-                *grid.frame,
-                self._outline,
-                self._half_gap,
-                self._r_max,
-                x,
-                y,
-                a,
-                circles,
-                segments,
-            )
-            if clear > reach + FREE_MARGIN:
-                n = disp.shape[0]
+            free, vx, vy, w_end, last, end, replay = free_period_kernel(
+                self._field, self._frame, self._outline, self._half_gap, self._r_max,
+                circles, segments, x, y, a, v.x, v.y, w, disp, dt, poses, self._commands,
+                self._leaf, self._verts,
+            )  # fmt: skip
+            if free:
                 if last >= 0:
                     # Replay the last re-insertion of the chassis's leaf that the skipped steps
                     # would have made: its box from that step's pose and velocity.
-                    body.position = float(poses[last + 1, 0]), float(poses[last + 1, 1])
-                    body.angle = float(poses[last + 1, 2])
-                    body.velocity = float(self._commands[n, 0]), float(self._commands[n, 1])
-                    self.space.reindex_shapes_for_body(body)
-                self._leaf = leaf
-                body.position = float(poses[n, 0]), float(poses[n, 1])
-                body.angle = float(poses[n, 2])
-                body.velocity = vx, vy
-                body.angular_velocity = w_end
-                for _ in range(n):
+                    lib.cpBodySetPosition(cb, replay[:2])
+                    lib.cpBodySetAngle(cb, replay[2])
+                    lib.cpBodySetVelocity(cb, replay[3:])
+                    self.space.reindex_shapes_for_body(self.chair_body)
+                lib.cpBodySetPosition(cb, end[:2])
+                lib.cpBodySetAngle(cb, end[2])
+                lib.cpBodySetVelocity(cb, (vx, vy))
+                lib.cpBodySetAngularVelocity(cb, w_end)
+                for _ in range(disp.shape[0]):
                     self.time += dt
                 self.free_periods += 1
                 return
@@ -714,10 +741,11 @@ class World:
         leaf, verts = self._leaf, self._verts
         for k, (dx, dy, dth) in enumerate(disp.tolist()):
             self.step(dx, dy, dth, dt)
-            p, angle = body.position, body.angle
+            p = lib.cpBodyGetPosition(cb)
+            angle = lib.cpBodyGetAngle(cb)
             poses[k + 1] = p.x, p.y, angle
             leaf_update_kernel(leaf, verts, p.x, p.y, angle, v.x, v.y)
-            v = body.velocity
+            v = lib.cpBodyGetVelocity(cb)
 
     def _record_contact(self, arbiter: pymunk.Arbiter) -> None:
         a, b = arbiter.shapes
