@@ -9,7 +9,9 @@ check and criterion of every candidate (BaseTrajectoryPlanner.replan). Scene: Ch
 ``delay_aware`` (the wheels predicted behind the steering delay and slew), and the thesis-sized
 tree (THESIS_SIZED); the default tree (points all round the outline, ``point_spacing``,
 checked 3 times a step) against the side-points check it replaced, and with the clearance
-term (``j4``). Medians over ``--cycles`` cycles; the last line is one JSON object.
+term (``j4``). MPPI (:mod:`trax_gym.agents.mppi`) at 2,000 samples × 56 steps and at its shipped
+1,000: one cycle is its obstacle layer from the scan and one MPPI update. Medians over
+``--cycles`` cycles; the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -28,8 +30,11 @@ if hasattr(os, "sched_setaffinity"):
 import numpy as np
 
 from trax_gym.agents import Prior
+from trax_gym.agents.base import laser_returns
+from trax_gym.agents.mppi import Mppi, MppiParams
 from trax_gym.envs import TraxEnv
 from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams
+from trax_gym.resources import data_dir
 
 
 def scene():
@@ -64,6 +69,36 @@ def time_cycles(planners: dict[str, BaseTrajectoryPlanner], obs, cycles: int) ->
             planner.replan(pose, laser, 0.0)
             times[key].append(time.perf_counter() - start)
     return {key: statistics.median(t) * 1e3 for key, t in times.items()}
+
+
+def time_mppi(prior: Prior, obs, cycles: int) -> dict[str, float]:
+    """Median time [ms] of one MPPI cycle (the layer from the scan, one update) at 2,000 and at
+    the shipped 1,000 samples, in turns."""
+    agents = {
+        "mppi_ms_2000x56": Mppi(prior, MppiParams(samples=2000, horizon=56)),
+        "mppi_ms_shipped": Mppi(prior, MppiParams.from_yaml(data_dir("baselines") / "mppi.yaml")),
+    }
+    pose = obs["pose"].astype(float)
+    speed = float(obs["velocity"][0])
+
+    def cycle(agent: Mppi) -> None:
+        points = laser_returns(prior.profile, pose, obs["laser"], agent.params.neighbour_tolerance)
+        agent.plan(pose, speed, agent._layer(points))
+
+    for agent in agents.values():
+        cycle(agent)  # compile / warm
+    times: dict[str, list[float]] = {key: [] for key in agents}
+    for _ in range(cycles):
+        for key, agent in agents.items():
+            start = time.perf_counter()
+            cycle(agent)
+            times[key].append(time.perf_counter() - start)
+    for key, agent in agents.items():
+        print(
+            f"{key:30s} {agent.params.samples:6d} samples    x {agent.params.horizon} steps: "
+            f"{statistics.median(times[key]) * 1e3:7.2f} ms"
+        )
+    return {key: round(statistics.median(t) * 1e3, 3) for key, t in times.items()}
 
 
 def main() -> None:
@@ -106,6 +141,7 @@ def main() -> None:
             f"{plan.clear if plan else 0} clear"
         )
         results[key] = round(ms, 3)
+    results.update(time_mppi(prior, obs, args.cycles))
     for size in ("2000x56", "default"):
         ratio = results[f"replan_ms_{size}_delay_aware"] / results[f"replan_ms_{size}"]
         print(f"delay-aware / thesis rollout, {size}: {ratio:.2f}")

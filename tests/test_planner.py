@@ -527,3 +527,40 @@ def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(
             np.testing.assert_array_equal(a, b)
         mixed += 0 < skipped[1].sum() < len(skipped[1])  # some collide, some do not
     assert mixed >= 2
+
+
+@pytest.mark.parametrize(
+    ("j4", "delay_aware", "substeps"), [(0.0, False, 3), (0.5, True, 2), (0.0, True, 1)]
+)
+def test_shared_prefixes_give_each_candidate_its_own_rollout(j4, delay_aware, substeps):
+    """The rollout resumes each candidate where it parts from the one before (the tree's
+    lexicographic order): its scores, collisions, end poses, switches and poses must be those
+    of rolling it out alone, on a scene where many candidates collide and some reach a switch."""
+    from trax_gym.envs import TraxEnv
+
+    env = TraxEnv("ChairsInCorridor")
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.15, 0.0], np.float32))
+    params = PlannerParams(
+        levels=(-0.55, -0.3, 0.0, 0.3, 0.6), j4=j4, delay_aware=delay_aware,
+        check_substeps=substeps,
+    )  # fmt: skip
+    planner = BaseTrajectoryPlanner(Prior.from_scenario(env.scenario), params)
+    pose, laser = obs["pose"].astype(float), obs["laser"].astype(float)
+    planner.replan(pose, laser, 0.0)  # the layer, the field, the commands sent
+    occ, speed = planner.layer, planner.prediction_speed()
+    tan = planner.predicted_tangents(planner._tree_phi, planner.wheels)
+    n, horizon = tan.shape
+    poses = np.full((n, horizon, 3), np.nan)  # a rollout that ends early leaves the rest
+    together = [a.copy() for a in planner.evaluate(pose, speed, tan, occ, poses)]
+    collided = together[1]
+    assert 0 < collided.sum() < n  # the scene tells clear candidates from colliding ones
+    for c in range(n):
+        alone_poses = np.full((1, horizon, 3), np.nan)
+        alone = planner.evaluate(
+            pose, speed, np.ascontiguousarray(tan[c : c + 1]), occ, alone_poses
+        )
+        for a, b in zip(together, alone):
+            assert np.array_equal(a[c : c + 1], b), c
+        assert np.array_equal(poses[c], alone_poses[0], equal_nan=True), c

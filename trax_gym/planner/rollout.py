@@ -141,21 +141,51 @@ def evaluate_candidates(
     score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
     poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
     skip).
+
+    Candidates whose tan φ begin like the candidate's before them (the tree, in its
+    lexicographic order) share those steps: the rollout resumes from the state the one before
+    had there (pose, segment, Σ|Δl|, switch, d_min), and a candidate whose shared steps already
+    ended the one before (a collision, the goal) takes its results. The arithmetic of every
+    step is the same, so the results are those of rolling out each candidate from the start.
     """
     n_cand, horizon = tan_phi.shape
     keep = poses.shape[0] == n_cand
     s = speed * dt
     last = frames.shape[0] - 1
     gx, gy, gr = circles[last + 1, 0], circles[last + 1, 1], circles[last + 1, 2]
+    # The state before each step of the candidate before: where the next one resumes.
+    at_x, at_y, at_th = np.empty(horizon + 1), np.empty(horizon + 1), np.empty(horizon + 1)
+    at_seg = np.empty(horizon + 1, dtype=np.int64)
+    at_dl, at_dmin = np.empty(horizon + 1), np.empty(horizon + 1)
+    at_moved = np.empty(horizon + 1, dtype=np.bool_)
+    at_x[0], at_y[0], at_th[0] = start[0], start[1], start[2]
+    at_seg[0], at_dl[0], at_dmin[0], at_moved[0] = segment, 0.0, clear_cap, False
+    stop = horizon  # the step at which the candidate before ended its rollout (N: none)
     for c in range(n_cand):
-        x, y, th = start[0], start[1], start[2]
-        seg = segment
-        sum_dl = 0.0
+        q = 0
+        if c > 0:
+            while q < horizon and tan_phi[c, q] == tan_phi[c - 1, q]:
+                q += 1
+            if stop < q or q == horizon:  # it ends as the one before did
+                score[c], collided[c], switched[c] = score[c - 1], collided[c - 1], switched[c - 1]
+                end_pose[c, 0], end_pose[c, 1] = end_pose[c - 1, 0], end_pose[c - 1, 1]
+                end_pose[c, 2] = end_pose[c - 1, 2]
+                if keep:
+                    poses[c] = poses[c - 1]
+                continue
+            if keep:
+                poses[c, :q] = poses[c - 1, :q]
+        x, y, th = at_x[q], at_y[q], at_th[q]
+        seg = at_seg[q]
+        sum_dl = at_dl[q]
         hit = False
-        moved_on = False
+        moved_on = at_moved[q]
         played = horizon
-        d_min = clear_cap
-        for k in range(horizon):
+        d_min = at_dmin[q]
+        stop = horizon
+        for k in range(q, horizon):
+            at_x[k], at_y[k], at_th[k] = x, y, th
+            at_seg[k], at_dl[k], at_dmin[k], at_moved[k] = seg, sum_dl, d_min, moved_on
             x0, y0, th0 = x, y, th
             x, y, th = arc_core(x, y, th, s, s * tan_phi[c, k] / wheelbase)  # (2.15)–(2.16)
             if keep:
@@ -186,6 +216,7 @@ def evaluate_candidates(
                     break
             if hit:
                 played = k
+                stop = k
                 break
             new_seg = switch_segment_core(frames, circles, seg, x, y)  # §5.2
             if new_seg != seg:
@@ -195,6 +226,7 @@ def evaluate_candidates(
             sum_dl += abs(dl)
             if seg == last and math.hypot(x - gx, y - gy) <= gr:
                 moved_on = True  # reaches the goal: what lies beyond it does not matter
+                stop = k
                 if keep:
                     for j in range(k + 1, horizon):
                         poses[c, j, 0], poses[c, j, 1], poses[c, j, 2] = x, y, th
