@@ -66,9 +66,9 @@ class PlannerParams:
     beside, passed at no margin with 1–2 cm of odometry drift); the seven thesis scenarios
     other than OfficeLoop 3/3 each, OfficeLoop 2/3 (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36
     2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs covering the footprint are clear, the
-    points are skipped; still, with ``check_substeps`` 3 a replanning costs 1.75 times the side
-    points' (benchmarks/planner_speed.py on an idle machine: the default tree 71 ms against
-    41 ms, 2,000 × 56 candidates 22.5 ms against about 15 ms)."""
+    points are skipped; still, with ``check_substeps`` 3 a replanning costs 1.75–2.4 times the
+    side points' (benchmarks/planner_speed.py: the default tree 16.8 ms against 6.8 ms, with
+    the rollout's shared prefixes)."""
     check_substeps: int = 3
     """Poses per prediction step at which the footprint is checked (1: at the step's end, as
     the thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving
