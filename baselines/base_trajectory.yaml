@@ -10,7 +10,11 @@ horizon: 56
 # A collision predicted within this many steps (5.6 s ≈ 1.7 m) rules a candidate out (C = −∞,
 # 5.11); one predicted later only ends its rollout and costs ``tail_penalty``: the far part of a
 # long horizon warns early without forbidding everything in a cluttered corridor. 0 means the
-# whole horizon, as in the thesis.
+# whole horizon, as in the thesis. Shorter is tempting: at the planner's stops on Ladder30 (seeds
+# 1, 3, 4, 5) 4 374–5 832 of the 6 561 candidates were clear of collisions within 2 s — it calls
+# for help a metre before a box it might still pass. Over 20 paired seeds (ChairsInCorridor,
+# OfficeLoop, Ladder24, 30, 36, 42) 10 steps gave 75 successes of 120 against 63, but 5 collisions
+# against 3; see ``delay_aware``.
 hard_horizon: 28
 # Cost of a collision after the hard horizon, times the unplayed fraction of the horizon.
 tail_penalty: 3.0
@@ -138,19 +142,30 @@ min_measured_speed: 0.05
 # it): the wheels start from the planner's own model of their angle, follow the commands still in
 # the steering delay, then the candidate's, late by each side's delay and at each side's slew
 # rate; and the hard horizon is never shorter than the replanning interval plus a stop with the
-# slowest braking lag (3 τ_b). Off here (the thesis's rollout: the wheels at the commanded angle
-# at once, §5.3), because on it did worse. Measured on the thesis suite and ladder levels 24, 30,
-# 36, 42 (base-trajectory, trax profile, seeds 0–4). Off: every thesis scenario 5/5 but OfficeLoop
-# 0/5 (stops); Ladder24 5/5, Ladder30 1/5, Ladder36 and 42 0/5. On, the wheels' angle from the
-# measured curvature (a first version): DoorToCorridor 1/5, 4 collisions; from the planner's own
-# model of them (as here): 3 collisions in the 3 seeds run. The exact prediction takes the door's
-# inner jamb at 3 cm, where the blind prediction's late turns kept a margin. On with the footprint
-# grown 3 %: DoorToCorridor 4/5 (a collision), Ladder24 4/5 (a stop), all else equal, times to
-# goal up to 3 % shorter. On, grown 5 %: ObstacleBeforeCheckpoint 4/5 and ChairsInCorridor 3/5
-# (stops). The footprint grown 3 % alone: no change on the six thesis scenarios run (29 episodes).
-# The prediction is right to millimetres over a replanning interval; what is missing is a
-# clearance term of the criterion to use it with. Cost: a replanning of 2,000 × 56 takes 1.10
-# times the thesis rollout's (benchmarks/planner_speed.py, timed in turn on a busy machine).
+# slowest braking lag (the time the coast V·τ_b takes at speed V: 1.3 s with the trax profile; it
+# was 3 τ_b, 3.1 s). Still off. Over 20 paired seeds with ``hard_horizon`` 7 (issue 17, after the
+# shared-prefix rollout made trying it cheap): on ChairsInCorridor, OfficeLoop and Ladder24–42 it
+# finished 74 of 120 with no collision, where the defaults finish 63 with 3 (OfficeLoop's two: the
+# front corner on the door's wall, the wheels turning later than the blind prediction has them) —
+# but over the whole thesis suite and ladder it collided on DoorToCorridor 9 times in 20 (the
+# chair's side on the inner jamb, turning out of the door: the exact prediction passes it at 2–3
+# cm) and on Ladder54, whose door is as wide as the chair, 16 in 20 (9 with the defaults). The
+# footprint grown 3 % (``footprint_scale``) cures DoorToCorridor (20/20) and gives back the
+# ladder's and OfficeLoop's gains (Ladder30 8/20, OfficeLoop 13/20); what is missing is a margin
+# that the planner keeps at a jamb and spends in a slalom. Before (seeds 0–4, hard horizon 28, the
+# 3 τ_b stop; the thesis's rollout had been kept, the wheels at the commanded angle at once,
+# §5.3), on it did worse. Measured on the thesis suite and ladder levels 24, 30, 36, 42 (base-
+# trajectory, trax profile, seeds 0–4). Off: every thesis scenario 5/5 but OfficeLoop 0/5 (stops);
+# Ladder24 5/5, Ladder30 1/5, Ladder36 and 42 0/5. On, the wheels' angle from the measured
+# curvature (a first version): DoorToCorridor 1/5, 4 collisions; from the planner's own model of
+# them (as here): 3 collisions in the 3 seeds run. The exact prediction takes the door's inner
+# jamb at 3 cm, where the blind prediction's late turns kept a margin. On with the footprint grown
+# 3 %: DoorToCorridor 4/5 (a collision), Ladder24 4/5 (a stop), all else equal, times to goal up
+# to 3 % shorter. On, grown 5 %: ObstacleBeforeCheckpoint 4/5 and ChairsInCorridor 3/5 (stops).
+# The footprint grown 3 % alone: no change on the six thesis scenarios run (29 episodes). The
+# prediction is right to millimetres over a replanning interval; what is missing is a clearance
+# term of the criterion to use it with. Cost: a replanning of 2,000 × 56 takes 1.10 times the
+# thesis rollout's (benchmarks/planner_speed.py, timed in turn on a busy machine).
 delay_aware: false
 # Free-form notes kept with the parameters (e.g. where they were tuned).
 extra: {}

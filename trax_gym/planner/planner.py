@@ -149,7 +149,9 @@ class BaseTrajectoryPlanner(Agent):
         st = self._steering
         self._delays = (round(st.side_delay("left") * hz), round(st.side_delay("right") * hz))
         self._slew_steps = (st.side_slew("left") / hz, st.side_slew("right") / hz)
-        stop = p.replan_steps / hz + 3.0 * prof.acceleration.time_constant[1]
+        # To stand still the chair coasts V·τ_b (the first-order braking lag's speed integrated):
+        # as far as it drives in τ_b at its speed, the rollout's measure of time.
+        stop = p.replan_steps / hz + prof.acceleration.time_constant[1]
         self._stop_steps = min(p.horizon, math.ceil(stop / self._dt - 1e-9))
         # Map and laser geometry for the local obstacle layer.
         grid = prior.grid
