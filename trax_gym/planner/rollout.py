@@ -35,13 +35,24 @@ def grid_coords(resolution, ox, oy, cos_m, sin_m, x, y):
     return (cos_m * dx + sin_m * dy) / resolution, (-sin_m * dx + cos_m * dy) / resolution
 
 
+@njit(cache=True, inline="always")
+def grid_cell(rows, cols, resolution, ox, oy, cos_m, sin_m, x, y):
+    """(row, col, inside): the cell of a [rows, cols] grid that holds world point (x, y), and
+    whether it lies on the grid. For reading several fields of one shape at one point (MPPI's
+    clearance and laser layer) with one transform."""
+    gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, x, y)
+    col, row = math.floor(gx), math.floor(gy)
+    return row, col, not (row < 0 or row >= rows or col < 0 or col >= cols)
+
+
 @njit(cache=True)
 def cell_value(field, resolution, ox, oy, cos_m, sin_m, x, y, outside):
     """The value of the grid ``field`` at world point (x, y), or ``outside`` off the grid: the one
     cell lookup of the compiled agents (the planner's, the shield's and MPPI's rollouts)."""
-    gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, x, y)
-    col, row = math.floor(gx), math.floor(gy)
-    if row < 0 or row >= field.shape[0] or col < 0 or col >= field.shape[1]:
+    row, col, inside = grid_cell(
+        field.shape[0], field.shape[1], resolution, ox, oy, cos_m, sin_m, x, y
+    )
+    if not inside:
         return outside
     return field[row, col]
 
