@@ -66,11 +66,12 @@ def steering_angle_core(u2: float, u1: float, p: np.ndarray) -> float:
         u = p[P_UR_SAT]
     elif u >= p[P_UL_SAT]:
         u = p[P_UL_SAT]
-    if u <= -p[P_DEAD]:
-        return tansig_piece(u, p[P_CR1], p[P_CR2], p[P_CR3], p[P_CR4])
-    if u >= p[P_DEAD]:
-        return tansig_piece(u, p[P_CL1], p[P_CL2], p[P_CL3], p[P_CL4])
-    return 0.0
+    right = u <= -p[P_DEAD]
+    if not (right or u >= p[P_DEAD]):  # the dead band (and a NaN u)
+        return 0.0
+    # the side's constants picked, not branched to: one tansig call, no guess of the side
+    c = P_CR1 if right else P_CL1
+    return tansig_piece(u, p[c], p[c + 1], p[c + 2], p[c + 3])
 
 
 @njit(cache=True)
