@@ -41,7 +41,7 @@ from trax_gym.maps.path import arc_length_core, segment_frame_core, switch_segme
 from trax_gym.models.kinematics import arc_core, wrap_core
 from trax_gym.models.speed import steady_speed_core
 from trax_gym.models.steering import steering_angle_core
-from trax_gym.planner.rollout import cell_value, mark_obstacles
+from trax_gym.planner.rollout import grid_cell, mark_obstacles
 
 
 @dataclass(frozen=True)
@@ -135,8 +135,17 @@ class Mppi(Agent):
         # plus half a cell's diagonal: the clearance is looked up at the nearest cell
         self._disc_r = half + 0.71 * prior.grid.resolution
         self._corners = np.array([[x0, -half], [x0, half], [x1, -half], [x1, half], [x1, 0.0]])
+        # A corner needs no lookup where its nearest disc's centre reads at least its distance
+        # from that centre plus the field's error, (√2 − 1/2) cells, rounded up (see
+        # mppi_rollout_costs).
+        reach = np.hypot(
+            self._corners[:, 0, None] - self._disc_x[None, :], self._corners[:, 1, None]
+        )
+        self._corner_disc = np.argmin(reach, axis=1)
+        self._corner_clear = reach.min(axis=1) + 1.5 * prior.grid.resolution
         st, acc = prof.steering, prof.acceleration
         self._steer_p = np.asarray(st.vector)
+        self._steer_t = tuple(float(c) for c in self._steer_p)  # for the kernel: no refcounts
         self._u2_lo, self._u2_hi = st.u2_right_sat, st.u2_left_sat
         self._slew = st.slew_rate * self._period  # per control period [rad]
         self._delay_periods = round(st.delay / self._period)
@@ -146,7 +155,7 @@ class Mppi(Agent):
         grid = prior.grid
         self._frame = grid.frame
         self._clearance = np.ascontiguousarray(grid.clearance_field)
-        self._occ = np.asarray(grid.occupied, dtype=bool)
+        self._occ = np.asarray(grid.occupied, dtype=bool)  # the field's cells: one shape
         path = prior.path
         self._frames, self._circles = path.frames, path.circles
         self._theta_ref = np.asarray(path.theta_ref)
@@ -166,7 +175,10 @@ class Mppi(Agent):
         k, n = p.samples, p.horizon
         self._cost = np.empty(k)
         self._hit = np.empty(k, dtype=np.bool_)
-        self._noise = np.empty((k, n, 2))
+        self._normals = np.empty((k, n))  # u1's standard normals of a cycle
+        self._sigma = np.array([p.sigma_u1, p.sigma_u2])
+        self._lo = np.array([p.u1_min, self._u2_lo])
+        self._hi = np.array([p.u1_max, self._u2_hi])
         self.reset()
 
     def reset(self) -> None:
@@ -223,13 +235,11 @@ class Mppi(Agent):
         """One MPPI cycle from ``pose`` at ``speed`` [m/s]: the action to send, or None when every
         sample collides. Updates the nominal sequence."""
         p = self.params
-        noise = self._noise
-        noise[..., 0] = self._rng.standard_normal((p.samples, p.horizon)) * p.sigma_u1
-        noise[..., 1] = self._rng.standard_normal((p.samples, p.horizon)) * p.sigma_u2
-        noise[0] = 0.0  # the nominal itself is always one of the samples
-        controls = self._nominal[None, :, :] + noise
-        np.clip(controls[..., 0], p.u1_min, p.u1_max, out=controls[..., 0])
-        np.clip(controls[..., 1], self._u2_lo, self._u2_hi, out=controls[..., 1])
+        controls = np.empty((p.samples, p.horizon, 2))
+        # the nominal itself is always one of the samples (sample 0)
+        mppi_controls(
+            self._rng, self._nominal, self._sigma, self._lo, self._hi, self._normals, controls
+        )
         pending = np.array(self._pending, dtype=np.float64)
         mppi_rollout_costs(
             pose,
@@ -243,10 +253,12 @@ class Mppi(Agent):
             self._slew,
             self._tau,
             self._speed_p,
-            self._steer_p,
+            self._steer_t,
             self._disc_x,
             self._disc_r,
             self._corners,
+            self._corner_disc,
+            self._corner_clear,
             self._occ,
             self._clearance,
             layer,
@@ -259,6 +271,8 @@ class Mppi(Agent):
             self._hard_steps,
             self._cost,
             self._hit,
+            p.u1_min,
+            p.u1_max,
         )
         if self._hit.all():
             return None
@@ -290,6 +304,51 @@ class Mppi(Agent):
         return np.array([u1, u2], dtype=np.float32)
 
 
+@njit(cache=True, inline="always")
+def _wrapped(angle):
+    """``wrap_core(angle)``, bit for bit, without its floating remainder where ``angle + π`` is
+    in [0, 2π) already (the heading errors of a rollout, nearly always): Python's ``%`` gives
+    back such a dividend exactly (fmod is exact; the sign already is the divisor's)."""
+    shifted = angle + math.pi
+    if 0.0 <= shifted < 2.0 * math.pi:
+        return shifted - math.pi
+    return wrap_core(angle)
+
+
+@njit(cache=True, inline="always")
+def _in_circle(x, y, cx, cy, r):
+    """``math.hypot(x - cx, y - cy) <= r``, the same verdicts, without the hypot where either
+    offset exceeds 2r (a hypot is never below its larger argument by more than an ulp)."""
+    dx, dy = x - cx, y - cy
+    if abs(dx) > 2.0 * r or abs(dy) > 2.0 * r:
+        return False
+    return math.hypot(dx, dy) <= r
+
+
+@njit(cache=True)
+def mppi_controls(rng, nominal, sigma, lo, hi, normals, controls):
+    """The samples of one cycle: controls [K, N, 2] = clip(U + ε_k) about the nominal U [N, 2],
+    sample 0 the nominal itself, each input clipped to [lo, hi] [2].
+
+    The noise is ``rng.standard_normal((K, N))`` for u1 (kept in ``normals`` [K, N]), then again
+    for u2, scaled by ``sigma`` [2]: numba's ``standard_normal`` is numpy's ziggurat, line for
+    line, on the same bit generator, so the stream is numpy's (tested), at a third of numpy's
+    time (no call per draw). The sums and clips are numpy's ``U + σ z`` and ``np.clip``, scalar
+    by scalar: the same sums, and the same comparisons (a value equal to a bound gives the
+    bound)."""
+    for k in range(controls.shape[0]):
+        for t in range(controls.shape[1]):
+            normals[k, t] = rng.standard_normal()
+    for k in range(controls.shape[0]):
+        for t in range(controls.shape[1]):
+            z2 = rng.standard_normal()  # drawn for sample 0 too: the stream stays numpy's
+            for j in range(2):
+                z = normals[k, t] if j == 0 else z2
+                u = nominal[t, j] + (z * sigma[j] if k > 0 else 0.0)
+                u = u if u > lo[j] else lo[j]
+                controls[k, t, j] = u if u < hi[j] else hi[j]
+
+
 @njit(cache=True)
 def mppi_rollout_costs(
     pose,
@@ -307,6 +366,8 @@ def mppi_rollout_costs(
     disc_x,
     disc_r,
     corners,
+    corner_disc,
+    corner_clear,
     occ,
     clearance,
     layer,
@@ -323,64 +384,134 @@ def mppi_rollout_costs(
     hard_steps,
     cost,
     hit,
+    u1_lo,
+    u1_hi,
 ):
     """Roll out controls [K, N, 2] from (pose, speed, φ0), each held ``substeps`` periods of
     ``dt`` [s], and write cost [K] and hit [K]. ``pending`` are the steering targets [rad] of the
     commands already sent, one per period, which act first (the steering delay). ``hit[k]`` is
-    whether sample k collides within its first ``hard_steps`` steps."""
+    whether sample k collides within its first ``hard_steps`` steps. ``occ``, ``clearance`` and
+    ``layer`` share one shape.
+
+    The same numbers as rolling each sample out on its own, step by step, with less work and
+    in another order. The motion of a block of 8 steps is computed before their checks (it
+    does not depend on them, and the processor overlaps its transcendental calls; the block
+    bounds what is computed past a collision or the goal). The steering angle behind the delay
+    is the same for every sample (``pending``), so it and its tangent are computed once; tan φ
+    is computed again only when φ changed (once the slew has caught up with the command); the
+    speed of u1 on a bound of the clip is computed once. A disc centre's cell is found once for
+    the clearance and the layer; a footprint point (corner) is not looked up on ``occ`` where
+    the rollout already collides, nor where the clearance at its covering disc
+    ``corner_disc[q]`` reads at least ``corner_clear[q]``: the point's distance from the disc
+    centre plus more than the field's error (a cell centre lies within √2/2 cells of any point
+    in it, and the field is the distance between cell centres minus half a cell), so no
+    occupied cell, nor the map's edge, is that near. Array arguments to non-inlined callees cost
+    an atomic reference count per call, hence the steering constants as a tuple and the segment
+    switch called only before the last segment (the rules never leave it)."""
     w_path, w_head, w_prog, w_clear, margin, w_smooth, c_collide, bonus = weights
+    a1, a2, u1_stop, u1_sat = speed_p[0], speed_p[1], speed_p[2], speed_p[3]
+    v_lo = steady_speed_core(u1_lo, a1, a2, u1_stop, u1_sat)  # u1 clipped to a bound: often
+    v_hi = steady_speed_core(u1_hi, a1, a2, u1_stop, u1_sat)
     decay = math.exp(-dt / tau) if tau > 0.0 else 0.0
     last = frames.shape[0] - 1
     goal = circles.shape[0] - 1  # the last checkpoint's circle
     start_progress = arc_length_core(frames, segment0, pose[0], pose[1])
+    rows, cols = occ.shape
+    n_steps = controls.shape[1]
+    # φ behind the delay, the same for every sample: per period, with its tangent
+    n_pending = min(pending.shape[0], n_steps * substeps)
+    ph_pending = np.empty(n_pending)
+    tan_pending = np.empty(n_pending)
+    ph = phi0
+    for period in range(n_pending):
+        ph += min(max(pending[period] - ph, -slew), slew)
+        ph_pending[period] = ph
+        tan_pending[period] = math.tan(ph)
+    tan0 = math.tan(phi0)
+    disc_clear = np.empty(disc_x.shape[0])
+    block = 8  # steps whose motion is computed before their checks
+    poses = np.empty((block, 5))  # x, y, θ, cos θ, sin θ after each step of a block
     for k in range(controls.shape[0]):
-        x, y, th, v, ph = pose[0], pose[1], pose[2], speed, phi0
+        # the motion (xm, ym, thm, v, φ) runs up to a block ahead of the checks (x, y, th)
+        xm, ym, thm, v, ph = pose[0], pose[1], pose[2], speed, phi0
+        x, y, th = xm, ym, thm
+        tan_ph = tan0
         seg = segment0
         total = 0.0
         collided = False
         nearest = 1.0
         prev_u2 = controls[k, 0, 1]
-        for t in range(controls.shape[1]):
-            u1, u2 = controls[k, t, 0], controls[k, t, 1]
-            v_target = steady_speed_core(u1, speed_p[0], speed_p[1], speed_p[2], speed_p[3])
-            phi_cmd = steering_angle_core(u2, max(u1, 1e-3), steer_p)
-            for sub in range(substeps):
-                period = t * substeps + sub
-                target = pending[period] if period < pending.shape[0] else phi_cmd
-                v = v_target + (v - v_target) * decay
-                ph += min(max(target - ph, -slew), slew)
-                s = v * dt  # the exact arc (2.15)
-                x, y, th = arc_core(x, y, th, s, s * math.tan(ph) / wheelbase)
-            c, sn = math.cos(th), math.sin(th)
-            nearest = 1e9
-            for d in range(disc_x.shape[0]):
-                px, py = x + c * disc_x[d], y + sn * disc_x[d]
-                free = cell_value(clearance, res, ox, oy, cm, sm, px, py, 0.0) - disc_r
-                if cell_value(layer, res, ox, oy, cm, sm, px, py, True):
-                    free = -1.0
-                nearest = min(nearest, free)
-            for q in range(corners.shape[0]):
-                px = x + c * corners[q, 0] - sn * corners[q, 1]
-                py = y + sn * corners[q, 0] + c * corners[q, 1]
-                if cell_value(occ, res, ox, oy, cm, sm, px, py, True):
-                    nearest = -1.0
-            if nearest <= 0.0:
-                collided = t < hard_steps
-                total += c_collide * (1.0 + (controls.shape[1] - t) / controls.shape[1])
-                break
-            if nearest < margin:
-                total += w_clear * (margin - nearest) ** 2
-            seg = switch_segment_core(frames, circles, seg, x, y)
-            _, dl = segment_frame_core(frames, seg, x, y)
-            err = wrap_core(th - theta_ref[seg])
-            total += w_path * dl * dl + w_head * err * err
-            total += w_smooth * (u2 - prev_u2) ** 2
-            prev_u2 = u2
-            if (
-                seg == last
-                and math.hypot(x - circles[goal, 0], y - circles[goal, 1]) <= circles[goal, 2]
-            ):
-                total -= bonus * (1.0 + (controls.shape[1] - t) / controls.shape[1])
+        ended = False
+        for t0 in range(0, n_steps, block):
+            t1 = min(t0 + block, n_steps)
+            for t in range(t0, t1):
+                u1, u2 = controls[k, t, 0], controls[k, t, 1]
+                if u1 == u1_hi:
+                    v_target = v_hi
+                elif u1 == u1_lo:
+                    v_target = v_lo
+                else:
+                    v_target = steady_speed_core(u1, a1, a2, u1_stop, u1_sat)
+                phi_cmd = steering_angle_core(u2, max(u1, 1e-3), steer_p)
+                for sub in range(substeps):
+                    period = t * substeps + sub
+                    v = v_target + (v - v_target) * decay
+                    if period < n_pending:
+                        ph, tan_ph = ph_pending[period], tan_pending[period]
+                    else:
+                        turn = min(max(phi_cmd - ph, -slew), slew)
+                        if turn != 0.0 or ph == 0.0:  # φ + ±0 is φ, bit for bit, unless φ is ±0
+                            ph += turn
+                            tan_ph = math.tan(ph)
+                    s = v * dt  # the exact arc (2.15)
+                    xm, ym, thm = arc_core(xm, ym, thm, s, s * tan_ph / wheelbase)
+                b = t - t0
+                poses[b, 0], poses[b, 1], poses[b, 2] = xm, ym, thm
+                poses[b, 3], poses[b, 4] = math.cos(thm), math.sin(thm)
+            for t in range(t0, t1):
+                b = t - t0
+                x, y, th, c, sn = poses[b, 0], poses[b, 1], poses[b, 2], poses[b, 3], poses[b, 4]
+                nearest = 1e9
+                for d in range(disc_x.shape[0]):
+                    px, py = x + c * disc_x[d], y + sn * disc_x[d]
+                    row, col, inside = grid_cell(rows, cols, res, ox, oy, cm, sm, px, py)
+                    disc_clear[d] = clearance[row, col] if inside else 0.0
+                    free = disc_clear[d] - disc_r
+                    if not inside or layer[row, col]:
+                        free = -1.0
+                    nearest = min(nearest, free)
+                if nearest > 0.0:
+                    for q in range(corners.shape[0]):
+                        if disc_clear[corner_disc[q]] >= corner_clear[q]:
+                            continue  # no occupied cell this near the disc's centre
+                        px = x + c * corners[q, 0] - sn * corners[q, 1]
+                        py = y + sn * corners[q, 0] + c * corners[q, 1]
+                        row, col, inside = grid_cell(rows, cols, res, ox, oy, cm, sm, px, py)
+                        if not inside or occ[row, col]:
+                            nearest = -1.0
+                            break
+                if nearest <= 0.0:
+                    collided = t < hard_steps
+                    total += c_collide * (1.0 + (n_steps - t) / n_steps)
+                    ended = True
+                    break
+                if nearest < margin:
+                    total += w_clear * (margin - nearest) ** 2
+                if seg < last:  # (the rules never leave the last segment)
+                    seg = switch_segment_core(frames, circles, seg, x, y)
+                _, dl = segment_frame_core(frames, seg, x, y)
+                err = _wrapped(th - theta_ref[seg])
+                u2 = controls[k, t, 1]
+                total += w_path * dl * dl + w_head * err * err
+                total += w_smooth * (u2 - prev_u2) ** 2
+                prev_u2 = u2
+                if seg == last and _in_circle(
+                    x, y, circles[goal, 0], circles[goal, 1], circles[goal, 2]
+                ):
+                    total -= bonus * (1.0 + (n_steps - t) / n_steps)
+                    ended = True
+                    break
+            if ended:
                 break
         if nearest > 0.0:
             progress = arc_length_core(frames, seg, x, y) - start_progress
