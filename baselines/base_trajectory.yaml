@@ -7,15 +7,17 @@ u1: 0.15
 # minimum turning radius, so that a chair in the corridor is swerved around from far enough away,
 # and a corner is seen whole.
 horizon: 56
-# A collision predicted within this many steps (5.6 s ≈ 1.7 m) rules a candidate out (C = −∞,
+# A collision predicted within this many steps (1.4 s ≈ 0.4 m) rules a candidate out (C = −∞,
 # 5.11); one predicted later only ends its rollout and costs ``tail_penalty``: the far part of a
 # long horizon warns early without forbidding everything in a cluttered corridor. 0 means the
-# whole horizon, as in the thesis. Shorter is tempting: at the planner's stops on Ladder30 (seeds
-# 1, 3, 4, 5) 4 374–5 832 of the 6 561 candidates were clear of collisions within 2 s — it calls
-# for help a metre before a box it might still pass. Over 20 paired seeds (ChairsInCorridor,
-# OfficeLoop, Ladder24, 30, 36, 42) 10 steps gave 75 successes of 120 against 63, but 5 collisions
-# against 3; see ``delay_aware``.
-hard_horizon: 28
+# whole horizon, as in the thesis. With ``delay_aware`` it is never shorter than the replanning
+# interval plus a stop (1.3 s with the trax profile). It was 28 (5.6 s): at the planner's stops on
+# Ladder30 (seeds 1, 3, 4, 5) 4 374–5 832 of the 6 561 candidates were clear of collisions within
+# 2 s — it called for help a metre before a box it could still pass. Alone (the blind prediction),
+# 10 steps gave 75 successes of 120 against 63 over 20 paired seeds (ChairsInCorridor, OfficeLoop,
+# Ladder24, 30, 36, 42), but 5 collisions against 3: shortened together with ``delay_aware`` and
+# ``preferred_margin``.
+hard_horizon: 7
 # Cost of a collision after the hard horizon, times the unplayed fraction of the horizon.
 tail_penalty: 3.0
 # Control periods per prediction step (0.2 s): the steering cannot follow faster changes anyway
@@ -136,6 +138,22 @@ wait_time: 0.0
 # RealApartment 2/3, Ladder36 1/3, Ladder30 1/3 with a collision after a wait — which is why
 # ``wait_time`` stays 0.
 resume_margin: 0.05
+# A margin [m] on every side of the footprint that the planner keeps where it costs little (0:
+# none, the thesis's check alone). Each replanning then checks the tree twice, with the footprint
+# as it is and grown by this; the grown check's best is taken where it scores within
+# ``margin_tolerance`` of the plain check's best, the plain one's elsewhere (a door as wide as the
+# margin allows is still passed on the plain check). 0 turns it off. Over 20 paired seeds with
+# ``delay_aware`` and ``hard_horizon`` 7 (issue 17), 0.02 m with a tolerance of 0.5:
+# DoorToCorridor 20/20 (11/20 and 9 collisions without it), Ladder30 13/20, Ladder36 6/20,
+# ChairsInCorridor 17/20, OfficeLoop 15/20 and no collision on any of them, where the shipped
+# parameters finish 8, 4, 17 and 15 with 3 collisions — but Ladder54 (a door as wide as the chair,
+# infeasible) 16 collisions in 20 (9 shipped). Taken whenever the grown check has any clear
+# candidate (no tolerance): Ladder30 16/20, OfficeLoop 9/20 (it drove past the door it had to turn
+# into, where only the plain footprint turns); a tolerance of 0.2: DoorToCorridor 12 collisions.
+preferred_margin: 0.02
+# How much less [criterion units] the best candidate with ``preferred_margin`` may score than the
+# best without it and still be taken.
+margin_tolerance: 0.5
 # Below this mean measured speed [m/s] the planner predicts with the intended speed.
 min_measured_speed: 0.05
 # Predict with the controller's lags from the profile it is given (an identified profile improves
@@ -143,29 +161,35 @@ min_measured_speed: 0.05
 # the steering delay, then the candidate's, late by each side's delay and at each side's slew
 # rate; and the hard horizon is never shorter than the replanning interval plus a stop with the
 # slowest braking lag (the time the coast V·τ_b takes at speed V: 1.3 s with the trax profile; it
-# was 3 τ_b, 3.1 s). Still off. Over 20 paired seeds with ``hard_horizon`` 7 (issue 17, after the
-# shared-prefix rollout made trying it cheap): on ChairsInCorridor, OfficeLoop and Ladder24–42 it
-# finished 74 of 120 with no collision, where the defaults finish 63 with 3 (OfficeLoop's two: the
-# front corner on the door's wall, the wheels turning later than the blind prediction has them) —
-# but over the whole thesis suite and ladder it collided on DoorToCorridor 9 times in 20 (the
-# chair's side on the inner jamb, turning out of the door: the exact prediction passes it at 2–3
-# cm) and on Ladder54, whose door is as wide as the chair, 16 in 20 (9 with the defaults). The
-# footprint grown 3 % (``footprint_scale``) cures DoorToCorridor (20/20) and gives back the
-# ladder's and OfficeLoop's gains (Ladder30 8/20, OfficeLoop 13/20); what is missing is a margin
-# that the planner keeps at a jamb and spends in a slalom. Before (seeds 0–4, hard horizon 28, the
-# 3 τ_b stop; the thesis's rollout had been kept, the wheels at the commanded angle at once,
-# §5.3), on it did worse. Measured on the thesis suite and ladder levels 24, 30, 36, 42 (base-
-# trajectory, trax profile, seeds 0–4). Off: every thesis scenario 5/5 but OfficeLoop 0/5 (stops);
-# Ladder24 5/5, Ladder30 1/5, Ladder36 and 42 0/5. On, the wheels' angle from the measured
-# curvature (a first version): DoorToCorridor 1/5, 4 collisions; from the planner's own model of
-# them (as here): 3 collisions in the 3 seeds run. The exact prediction takes the door's inner
-# jamb at 3 cm, where the blind prediction's late turns kept a margin. On with the footprint grown
-# 3 %: DoorToCorridor 4/5 (a collision), Ladder24 4/5 (a stop), all else equal, times to goal up
-# to 3 % shorter. On, grown 5 %: ObstacleBeforeCheckpoint 4/5 and ChairsInCorridor 3/5 (stops).
-# The footprint grown 3 % alone: no change on the six thesis scenarios run (29 episodes). The
-# prediction is right to millimetres over a replanning interval; what is missing is a clearance
-# term of the criterion to use it with. Cost: a replanning of 2,000 × 56 takes 1.10 times the
-# thesis rollout's (benchmarks/planner_speed.py, timed in turn on a busy machine).
-delay_aware: false
+# was 3 τ_b, 3.1 s). On, with ``hard_horizon`` 7 and ``preferred_margin`` 0.02 (issue 17; the
+# three together against the parameters before, on the same episodes: the thesis suite 151/160
+# against 152 with no collision against 2; ladder levels 0, 6, …, 54 137/200 against 130, Ladder30
+# 13/20 against 8, Ladder36 6 against 4, collisions only on the infeasible Ladder54, 16 against 9
+# (and Ladder30's one gone); the real routes 21/25 against 17, collisions 4 against 5, all on
+# RealRilo; every 5th building of the test split, 2 seeds, 16/20 against 13, none either way).
+# Alone, over 20 paired seeds with ``hard_horizon`` 7 (after the shared-prefix rollout made trying
+# it cheap): on ChairsInCorridor, OfficeLoop and Ladder24–42 it finished 74 of 120 with no
+# collision, where the defaults finish 63 with 3 (OfficeLoop's two: the front corner on the door's
+# wall, the wheels turning later than the blind prediction has them) — but over the whole thesis
+# suite and ladder it collided on DoorToCorridor 9 times in 20 (the chair's side on the inner
+# jamb, turning out of the door: the exact prediction passes it at 2–3 cm) and on Ladder54, whose
+# door is as wide as the chair, 16 in 20 (9 with the defaults). The footprint grown 3 %
+# (``footprint_scale``) cures DoorToCorridor (20/20) and gives back the ladder's and OfficeLoop's
+# gains (Ladder30 8/20, OfficeLoop 13/20); what is missing is a margin that the planner keeps at a
+# jamb and spends in a slalom. Before (seeds 0–4, hard horizon 28, the 3 τ_b stop; the thesis's
+# rollout had been kept, the wheels at the commanded angle at once, §5.3), on it did worse.
+# Measured on the thesis suite and ladder levels 24, 30, 36, 42 (base-trajectory, trax profile,
+# seeds 0–4). Off: every thesis scenario 5/5 but OfficeLoop 0/5 (stops); Ladder24 5/5, Ladder30
+# 1/5, Ladder36 and 42 0/5. On, the wheels' angle from the measured curvature (a first version):
+# DoorToCorridor 1/5, 4 collisions; from the planner's own model of them (as here): 3 collisions
+# in the 3 seeds run. The exact prediction takes the door's inner jamb at 3 cm, where the blind
+# prediction's late turns kept a margin. On with the footprint grown 3 %: DoorToCorridor 4/5 (a
+# collision), Ladder24 4/5 (a stop), all else equal, times to goal up to 3 % shorter. On, grown 5
+# %: ObstacleBeforeCheckpoint 4/5 and ChairsInCorridor 3/5 (stops). The footprint grown 3 % alone:
+# no change on the six thesis scenarios run (29 episodes). The prediction is right to millimetres
+# over a replanning interval; what is missing is a clearance term of the criterion to use it with.
+# Cost: a replanning of 2,000 × 56 takes 1.10 times the thesis rollout's
+# (benchmarks/planner_speed.py, timed in turn on a busy machine).
+delay_aware: true
 # Free-form notes kept with the parameters (e.g. where they were tuned).
 extra: {}

@@ -15,6 +15,11 @@ from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams,
 from trax_gym.planner.rollout import evaluate_candidates
 from trax_gym.sim import Obstacle
 
+BLIND = PlannerParams(delay_aware=False, hard_horizon=28, preferred_margin=0.0)
+"""The tuned planner without issue 17's prediction changes (the blind prediction, the 5.6 s hard
+horizon, no preferred margin): the tests of the check, the layer and the recovery pin their
+behaviour on it, where a scene's verdicts do not depend on the prediction."""
+
 # -- segment switching (§5.2) ------------------------------------------------------------------
 
 PATH = GlobalPath.from_points([[0, 0], [4, 0], [4, 4], [0, 4]], radius=0.5)
@@ -106,7 +111,7 @@ def corridor_prior(profile, obstacles=()):
 
 def test_a_colliding_candidate_is_never_chosen(trax):
     grid, path = corridor_prior(trax)
-    planner = BaseTrajectoryPlanner(Prior(grid, path, trax))
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), BLIND)
     pose = np.array([2.0, 1.5, 0.0])
     # a box on the path 1.35 m ahead of the chair's front, seen by the laser
     box = Obstacle(kind="box", x=4.4, y=1.5, length=0.4, width=0.6)
@@ -241,6 +246,8 @@ def test_params_are_validated():
         ("resume_margin", -0.1),
         ("clearance_cap", 0.0),
         ("j4", math.inf),
+        ("preferred_margin", -0.01),
+        ("margin_tolerance", math.nan),
     ):
         with pytest.raises(ConfigError, match=field):
             PlannerParams(**{field: value})
@@ -345,7 +352,7 @@ def test_the_delay_aware_prediction_starts_from_the_wheels_and_the_commands_sent
     _, path = corridor_prior(trax)
     start = np.array([10.0, 5.0, 0.0])
     aware = BaseTrajectoryPlanner(
-        Prior(grid, path, trax), dataclasses.replace(PlannerParams(), delay_aware=True)
+        Prior(grid, path, trax), dataclasses.replace(BLIND, delay_aware=True)
     )
     n = aware.params.horizon
     lock_left = np.full(n, trax.steering.u2_left_sat)
@@ -354,7 +361,7 @@ def test_the_delay_aware_prediction_starts_from_the_wheels_and_the_commands_sent
     poses = _predicted_poses(aware, start, lock_left, right)
     assert poses[0, 2] < 0.0 and poses[-1, 2] > 1.0
     # the thesis's prediction turns left at once
-    blind = BaseTrajectoryPlanner(Prior(grid, path, trax))
+    blind = BaseTrajectoryPlanner(Prior(grid, path, trax), BLIND)
     assert _predicted_poses(blind, start, lock_left, right)[0, 2] > 0.0
     # straight wheels, but a full right lock sent a period ago: still in the 0.2 s delay
     aware._sent[:] = right
@@ -433,11 +440,13 @@ def test_unknown_cells_are_walls_to_the_planner(trax):
     cells = grid.cells.copy()
     cells[:, 90:94] = UNKNOWN  # a band of unknown cells across the corridor at x = 4.5–4.7 m
     unknown = GridMap(cells, grid.resolution, grid.origin)
-    planner = BaseTrajectoryPlanner(Prior(unknown, path, trax))
+    planner = BaseTrajectoryPlanner(Prior(unknown, path, trax), BLIND)
     ranges = np.full(trax.laser.beams, trax.laser.max_range)  # nothing the laser could see
     pose = np.array([3.0, 1.5, 0.0])
     assert planner.replan(pose, ranges, 0.0) is None  # 0.5 m before it
-    assert BaseTrajectoryPlanner(Prior(grid, path, trax)).replan(pose, ranges, 0.0) is not None
+    assert (
+        BaseTrajectoryPlanner(Prior(grid, path, trax), BLIND).replan(pose, ranges, 0.0) is not None
+    )
     assert planner.replan(np.array([5.5, 1.5, 0.0]), ranges, 0.0) is not None  # beyond it
 
 
@@ -461,7 +470,7 @@ def _blocked_then_clear(params, trax, clear_after):
 
 
 def test_the_recovery_waits_for_a_moved_obstacle_before_calling_for_help(trax):
-    params = dataclasses.replace(PlannerParams(), wait_time=8.0)
+    params = dataclasses.replace(BLIND, wait_time=8.0)
     status, u1 = _blocked_then_clear(params, trax, clear_after=20)
     assert u1[0] == 0.0 and all(u == 0.0 for u in u1[:20])  # stopped while blocked
     assert status is Status.DRIVING and u1[-1] > 0.0  # and off again once it is gone
@@ -473,7 +482,7 @@ def test_the_recovery_waits_for_a_moved_obstacle_before_calling_for_help(trax):
     status, u1 = _blocked_then_clear(params, trax, clear_after=150)
     assert status is Status.STOPPED and not any(u1)  # (150 periods > the 80 of the wait)
     # the thesis's planner calls for help at once
-    status, u1 = _blocked_then_clear(PlannerParams(), trax, clear_after=20)
+    status, u1 = _blocked_then_clear(BLIND, trax, clear_after=20)
     assert status is Status.STOPPED and not any(u1)
 
 
@@ -505,7 +514,7 @@ def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(
     occ[specks[:, 0], specks[:, 1]] = True  # one-cell specks, as in a SLAM map
     grid = GridMap.from_occupancy(occ, 0.05)
     path = GlobalPath.from_points([[1.0, 2.0], [14.0, 2.0]], radius=0.5)
-    params = dataclasses.replace(PlannerParams(), point_spacing=0.05, j4=j4)
+    params = dataclasses.replace(BLIND, point_spacing=0.05, j4=j4)
     planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
     centres, radius = covering_discs(planner._body)
     # the discs cover every checked point
@@ -542,7 +551,8 @@ def test_shared_prefixes_give_each_candidate_its_own_rollout(j4, delay_aware, su
     obs, _ = env.reset(seed=3)
     for _ in range(20):
         obs, *_ = env.step(np.array([0.15, 0.0], np.float32))
-    params = PlannerParams(
+    params = dataclasses.replace(
+        BLIND,
         levels=(-0.55, -0.3, 0.0, 0.3, 0.6), j4=j4, delay_aware=delay_aware,
         check_substeps=substeps,
     )  # fmt: skip
@@ -564,3 +574,34 @@ def test_shared_prefixes_give_each_candidate_its_own_rollout(j4, delay_aware, su
         for a, b in zip(together, alone):
             assert np.array_equal(a[c : c + 1], b), c
         assert np.array_equal(poses[c], alone_poses[0], equal_nan=True), c
+
+
+def test_a_preferred_margin_is_kept_where_it_costs_little_and_spent_where_it_must():
+    """With ``preferred_margin`` the plan is one that clears the grown footprint wherever such a
+    plan scores within the tolerance; where no candidate clears the grown footprint (a margin
+    wider than the corridor allows), the plan is the plain check's, as without the margin."""
+    env = TraxEnv("ChairsInCorridor")
+    obs, _ = env.reset(seed=3)
+    for _ in range(80):  # beside the first chair, where the plain best passes it closely
+        obs, *_ = env.step(np.array([0.15, 0.0], np.float32))
+    prior = Prior.from_scenario(env.scenario)
+    pose, laser = obs["pose"].astype(float), obs["laser"].astype(float)
+    plain = BaseTrajectoryPlanner(prior, BLIND)
+    plain_plan = plain.replan(pose, laser, 0.0)
+    kept = BaseTrajectoryPlanner(
+        prior, dataclasses.replace(BLIND, preferred_margin=0.05, margin_tolerance=1.0)
+    )
+    plan = kept.replan(pose, laser, 0.0)
+    assert plain_plan is not None and plan is not None
+
+    def fatal_with_margin(u2):
+        tan = np.tan(kept._steering.angle(u2[None, :], kept.params.u1))
+        speed = kept.prediction_speed()
+        return bool(kept.evaluate(pose, speed, tan, kept.layer, body="margin")[1][0])
+
+    assert fatal_with_margin(plain_plan.u2)  # the scene: the plain best comes within 5 cm
+    assert not fatal_with_margin(plan.u2)
+    assert plain_plan.score - 1.0 <= plan.score < plain_plan.score
+    wide = BaseTrajectoryPlanner(prior, dataclasses.replace(BLIND, preferred_margin=0.6))
+    fallback = wide.replan(pose, laser, 0.0)
+    assert fallback is not None and np.array_equal(fallback.u2, plain_plan.u2)

@@ -263,14 +263,18 @@ def test_heartbeat_thread_stops_a_hung_agent_exactly_on_a_fake_clock():
     clock = FakeClock()
     act = FakeActuator(clock)
 
-    def wait(dt):  # the heartbeat's time: fake, advanced by the heartbeat itself
-        clock.advance(dt)
+    hung = threading.Event()
+
+    def wait(dt):  # the heartbeat's time: fake, advanced by the heartbeat itself once the
+        if hung.is_set():  # agent hangs (before, a slow main thread on a loaded machine would
+            clock.advance(dt)  # find its own reset's data stale)
         time.sleep(0.0005)
 
     safe = SafeChair(act, clock=clock, wait=wait)
     safe.reset()
     safe.arm()
     safe.step(0.15, 0.0)  # then the agent hangs
+    hung.set()
     t_cmd = safe._last_command_time
     deadline = time.monotonic() + 10
     while not act.neutral_times() and time.monotonic() < deadline:

@@ -36,8 +36,10 @@ from __future__ import annotations
 import json
 import math
 import shlex
+import signal
 import statistics
 import sys
+import threading
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -246,7 +248,16 @@ def _pool_results(calls: list[tuple], workers: int):
     left = [len(calls)]
 
     def results():
-        futures = [pool.submit(_job, *call) for call in calls]
+        # The workers are spawned by these submits; they start with Ctrl-C ignored (a spawned
+        # process keeps an ignored SIGINT), so that one still importing when the terminal's
+        # Ctrl-C reaches the whole group prints no traceback: the main process ends them.
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            futures = [pool.submit(_job, *call) for call in calls]
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
         for fut in as_completed(futures):
             rec = fut.result()
             left[0] -= 1

@@ -26,15 +26,17 @@ class PlannerParams:
     """Prediction horizon N [prediction steps]: 11.2 s ≈ 3.4 m at 0.30 m/s — two quarter
     circles at the minimum turning radius, so that a chair in the corridor is swerved around
     from far enough away, and a corner is seen whole."""
-    hard_horizon: int = 28
-    """A collision predicted within this many steps (5.6 s ≈ 1.7 m) rules a candidate out
+    hard_horizon: int = 7
+    """A collision predicted within this many steps (1.4 s ≈ 0.4 m) rules a candidate out
     (C = −∞, 5.11); one predicted later only ends its rollout and costs ``tail_penalty``: the
     far part of a long horizon warns early without forbidding everything in a cluttered
-    corridor. 0 means the whole horizon, as in the thesis. Shorter is tempting: at the
-    planner's stops on Ladder30 (seeds 1, 3, 4, 5) 4 374–5 832 of the 6 561 candidates were
-    clear of collisions within 2 s — it calls for help a metre before a box it might still
-    pass. Over 20 paired seeds (ChairsInCorridor, OfficeLoop, Ladder24, 30, 36, 42) 10 steps
-    gave 75 successes of 120 against 63, but 5 collisions against 3; see ``delay_aware``."""
+    corridor. 0 means the whole horizon, as in the thesis. With ``delay_aware`` it is never
+    shorter than the replanning interval plus a stop (1.3 s with the trax profile). It was 28
+    (5.6 s): at the planner's stops on Ladder30 (seeds 1, 3, 4, 5) 4 374–5 832 of the 6 561
+    candidates were clear of collisions within 2 s — it called for help a metre before a box it
+    could still pass. Alone (the blind prediction), 10 steps gave 75 successes of 120 against
+    63 over 20 paired seeds (ChairsInCorridor, OfficeLoop, Ladder24, 30, 36, 42), but 5
+    collisions against 3: shortened together with ``delay_aware`` and ``preferred_margin``."""
     tail_penalty: float = 3.0
     """Cost of a collision after the hard horizon, times the unplayed fraction of the horizon."""
     predict_periods: int = 2
@@ -157,9 +159,26 @@ class PlannerParams:
     seeds with a 5 s wait. With it and a 5 s wait (3 seeds, the outline's check): DoorToCorridor
     and CorridorToDoor 3/3, RealApartment 2/3, Ladder36 1/3, Ladder30 1/3 with a collision after
     a wait — which is why ``wait_time`` stays 0."""
+    preferred_margin: float = 0.02
+    """A margin [m] on every side of the footprint that the planner keeps where it costs little
+    (0: none, the thesis's check alone). Each replanning then checks the tree twice, with the
+    footprint as it is and grown by this; the grown check's best is taken where it scores within
+    ``margin_tolerance`` of the plain check's best, the plain one's elsewhere (a door as wide as
+    the margin allows is still passed on the plain check). 0 turns it off. Over 20 paired seeds
+    with ``delay_aware`` and ``hard_horizon`` 7 (issue 17), 0.02 m
+    with a tolerance of 0.5: DoorToCorridor 20/20 (11/20 and 9 collisions without it),
+    Ladder30 13/20, Ladder36 6/20, ChairsInCorridor 17/20, OfficeLoop 15/20 and no collision
+    on any of them, where the shipped parameters finish 8, 4, 17 and 15 with 3 collisions —
+    but Ladder54 (a door as wide as the chair, infeasible) 16 collisions in 20 (9 shipped). Taken
+    whenever the grown check has any clear candidate (no tolerance): Ladder30 16/20, OfficeLoop
+    9/20 (it drove past the door it had to turn into, where only the plain footprint turns); a
+    tolerance of 0.2: DoorToCorridor 12 collisions."""
+    margin_tolerance: float = 0.5
+    """How much less [criterion units] the best candidate with ``preferred_margin`` may score
+    than the best without it and still be taken."""
     min_measured_speed: float = 0.05
     """Below this mean measured speed [m/s] the planner predicts with the intended speed."""
-    delay_aware: bool = False
+    delay_aware: bool = True
     """Predict with the controller's lags from the profile it is given (an identified profile
     improves it): the wheels start from the planner's own model of their angle, follow the
     commands still in the steering delay, then the candidate's, late by each side's delay and at
@@ -167,7 +186,13 @@ class PlannerParams:
     plus a stop with the slowest braking lag (the time the coast V·τ_b takes at speed V: 1.3 s
     with the trax profile; it was 3 τ_b, 3.1 s).
 
-    Still off. Over 20 paired seeds with ``hard_horizon`` 7 (issue 17, after the shared-prefix
+    On, with ``hard_horizon`` 7 and ``preferred_margin`` 0.02 (issue 17; the three together
+    against the parameters before, on the same episodes: the thesis suite 151/160 against
+    152 with no collision against 2; ladder levels 0, 6, …, 54 137/200 against 130, Ladder30
+    13/20 against 8, Ladder36 6 against 4, collisions only on the infeasible Ladder54, 16
+    against 9 (and Ladder30's one gone); the real routes 21/25 against 17, collisions 4 against
+    5, all on RealRilo; every 5th building of the test split, 2 seeds, 16/20 against 13, none
+    either way). Alone, over 20 paired seeds with ``hard_horizon`` 7 (after the shared-prefix
     rollout made trying it cheap): on ChairsInCorridor, OfficeLoop and Ladder24–42 it finished
     74 of 120 with no collision, where the defaults finish 63 with 3 (OfficeLoop's two: the
     front corner on the door's wall, the wheels turning later than the blind prediction has
@@ -197,6 +222,8 @@ class PlannerParams:
 
     def __post_init__(self) -> None:
         check_finite("u1", self.u1, positive=True)
+        check_finite("preferred_margin", self.preferred_margin, nonneg=True)
+        check_finite("margin_tolerance", self.margin_tolerance, nonneg=True)
         for name in (
             "horizon",
             "pieces",

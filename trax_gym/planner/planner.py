@@ -129,6 +129,9 @@ class BaseTrajectoryPlanner(Agent):
         self._body_resume = footprint_checkpoints(
             prof, p.footprint_scale, p.side_points, p.resume_margin, p.point_spacing
         )
+        self._body_margin = footprint_checkpoints(
+            prof, p.footprint_scale, p.side_points, p.preferred_margin, p.point_spacing
+        )
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
         phi_levels = np.clip(
@@ -164,15 +167,17 @@ class BaseTrajectoryPlanner(Agent):
         # clear (with the outline's many points).
         self._use_field = p.j4 > 0 or p.point_spacing > 0
         self._discs = np.zeros((0, 2))
-        self._disc_clear = (0.0, 0.0)  # needed at the disc centres: driving, resuming
+        self._disc_clear = (0.0, 0.0, 0.0)  # needed at the disc centres: driving, resuming,
+        # with the preferred margin
         self._field_cap = p.clearance_cap
         if p.point_spacing > 0:
             # the field is exact to its cells' size; a marked return reaches a cell further
             error = 2.0 * grid.resolution + (p.clearance_cap if p.j4 > 0 else 0.0)
             self._discs, r = covering_discs(self._body)
             _, r_resume = covering_discs(self._body_resume)
-            self._disc_clear = (r + error, r_resume + error)
-            self._field_cap = max(p.clearance_cap, r_resume + error)
+            _, r_margin = covering_discs(self._body_margin)
+            self._disc_clear = (r + error, r_resume + error, r_margin + error)
+            self._field_cap = max(p.clearance_cap, r_resume + error, r_margin + error)
         self._clear_base = np.zeros((1, 1), dtype=np.float32)
         if self._use_field:
             base = np.minimum(grid.clearance_field - p.map_margin, self._field_cap)
@@ -318,9 +323,14 @@ class BaseTrajectoryPlanner(Agent):
             self._brushed = points
         return occ
 
-    def evaluate(self, pose, speed, tan_phi, occ, poses=None):
+    def evaluate(self, pose, speed, tan_phi, occ, poses=None, body=None):
         """Scores, collision flags and end poses of candidates with steering tangents
-        [C, horizon] from ``pose``; ``poses`` [C, horizon, 3] receives the predictions."""
+        [C, horizon] from ``pose``; ``poses`` [C, horizon, 3] receives the predictions.
+        ``body``: the footprint checked, "plain", "resume" (grown by ``resume_margin``) or
+        "margin" (grown by ``preferred_margin``); None: "resume" while waiting, else "plain"."""
+        if body is None:
+            body = "plain" if self.waited is None else "resume"
+        which = ("plain", "resume", "margin").index(body)
         n = tan_phi.shape[0]
         if n == len(self._score):
             out = (self._score, self._collided, self._end, self._switched)
@@ -333,7 +343,7 @@ class BaseTrajectoryPlanner(Agent):
             self._dt,
             self._wheelbase,
             tan_phi,
-            self._body if self.waited is None else self._body_resume,
+            (self._body, self._body_resume, self._body_margin)[which],
             occ,
             *self._grid_args,
             *self._path_args,
@@ -350,7 +360,7 @@ class BaseTrajectoryPlanner(Agent):
             p.j4,
             p.clearance_cap,
             self._discs,
-            self._disc_clear[0 if self.waited is None else 1],
+            self._disc_clear[which],
             p.check_substeps,
             *out,
             self._no_poses if poses is None else poses,
@@ -424,7 +434,17 @@ class BaseTrajectoryPlanner(Agent):
         tree_tan = (
             self.predicted_tangents(self._tree_phi, phi_now) if p.delay_aware else self._tree_tan
         )
+        body = None  # the footprint of this replanning's checks (see evaluate)
         score, collided, _, _ = self.evaluate(pose, speed, tree_tan, occ)
+        if p.preferred_margin > 0 and self.waited is None:
+            # The tree again with the footprint grown by the margin: its best is taken where it
+            # scores within margin_tolerance of the plain check's best (a margin kept wherever
+            # it costs little, spent where only the plain footprint passes).
+            plain = score.copy(), collided.copy()
+            score, collided, _, _ = self.evaluate(pose, speed, tree_tan, occ, body="margin")
+            body = "margin" if score.max() >= plain[0].max() - p.margin_tolerance else "plain"
+            if body == "plain":
+                score, collided = plain
         best = int(np.argmax(score))
         best_score = float(score[best])
         clear = int((~collided).sum())
@@ -438,7 +458,7 @@ class BaseTrajectoryPlanner(Agent):
             extras.append(("rest", rest))
         u2_extra = np.array([u2 for _, u2 in extras])
         tan_extra = self.predicted_tangents(self._steering.angle(u2_extra, p.u1), phi_now)
-        s_extra, c_extra, _, _ = self.evaluate(pose, speed, tan_extra, occ)
+        s_extra, c_extra, _, _ = self.evaluate(pose, speed, tan_extra, occ, body=body)
         clear += int((~c_extra).sum())
         for (kind, u2), sc in zip(extras, s_extra):
             if sc > best_score:

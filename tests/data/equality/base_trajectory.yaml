@@ -112,6 +112,9 @@ wait_time: 0.0
 # collision. Measured without it (0.0): DoorToCorridor 3 collisions in 3 seeds with a 5 s wait.
 resume_margin: 0.05
 # Below this mean measured speed [m/s] the planner predicts with the intended speed.
+# Frozen at 0 (the preferred margin came after these records, default 0.02 since).
+preferred_margin: 0.0
+margin_tolerance: 0.5
 min_measured_speed: 0.05
 # Predict with the controller's lags from the profile it is given (an identified profile improves
 # it): the wheels start from the planner's own model of their angle, follow the commands still in
