@@ -5,13 +5,14 @@
 One replanning cycle = the local obstacle layer from a laser scan plus the rollout, footprint
 check and criterion of every candidate (BaseTrajectoryPlanner.replan). Scene: ChairsInCorridor
 (seed 3) a few metres in, the trax profile. Three sizes: 2,000 candidates over a 56-step horizon
-(the first 2,000 of a 7-angle, 4-piece tree), the default tree (PlannerParams()), each also
-``delay_aware`` (the wheels predicted behind the steering delay and slew), and the thesis-sized
-tree (THESIS_SIZED); the default tree (points all round the outline, ``point_spacing``,
-checked 3 times a step) against the side-points check it replaced, and with the clearance
-term (``j4``). MPPI (:mod:`trax_gym.agents.mppi`) at 2,000 samples × 56 steps and at its shipped
-1,000: one cycle is its obstacle layer from the scan and one MPPI update. Medians over
-``--cycles`` cycles; the last line is one JSON object.
+(the first 2,000 of a 7-angle, 4-piece tree) and the default tree, each with one check of the
+tree (no preferred margin), also ``delay_aware`` (the wheels predicted behind the steering
+delay and slew), and as shipped (``_shipped``: delay-aware, the tree checked a second time
+with the preferred margin); the thesis-sized tree (THESIS_SIZED); the default tree's check
+(points all round the outline, ``point_spacing``, 3 times a step) against the side points it
+replaced, and with the clearance term (``j4``). MPPI (:mod:`trax_gym.agents.mppi`) at 2,000
+samples × 56 steps and at its shipped 1,000: one cycle is its obstacle layer from the scan and
+one MPPI update. Medians over ``--cycles`` cycles; the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -107,25 +108,28 @@ def main() -> None:
     args = parser.parse_args()
     env, obs = scene()
     prior = Prior.from_scenario(env.scenario)
-    sized = PlannerParams(levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6), delay_aware=False)
+    # One check of the tree each (no preferred margin, whose second check doubles a cycle: the
+    # "_shipped" rows have it, as the shipped parameters do).
+    plain = replace(PlannerParams(), delay_aware=False, preferred_margin=0.0)
+    sized = replace(plain, levels=(-0.55, -0.3, -0.1, 0.0, 0.1, 0.3, 0.6))
     planners = {
         "replan_ms_2000x56": truncated(BaseTrajectoryPlanner(prior, sized), 2000),
         "replan_ms_2000x56_delay_aware": truncated(
             BaseTrajectoryPlanner(prior, replace(sized, delay_aware=True)), 2000
         ),
-        "replan_ms_default": BaseTrajectoryPlanner(
-            prior, replace(PlannerParams(), delay_aware=False)
+        "replan_ms_2000x56_shipped": truncated(
+            BaseTrajectoryPlanner(prior, replace(PlannerParams(), levels=sized.levels)), 2000
         ),
+        "replan_ms_default": BaseTrajectoryPlanner(prior, plain),
         "replan_ms_default_delay_aware": BaseTrajectoryPlanner(
-            prior, replace(PlannerParams(), delay_aware=True)
+            prior, replace(plain, delay_aware=True)
         ),
+        "replan_ms_default_shipped": BaseTrajectoryPlanner(prior, PlannerParams()),
         "replan_ms_default_side_points": BaseTrajectoryPlanner(
             prior,
-            replace(PlannerParams(), point_spacing=0.0, check_substeps=1, obstacle_radius=0.08),
+            replace(plain, point_spacing=0.0, check_substeps=1, obstacle_radius=0.08),
         ),
-        "replan_ms_default_clearance": BaseTrajectoryPlanner(
-            prior, replace(PlannerParams(), j4=1.0)
-        ),
+        "replan_ms_default_clearance": BaseTrajectoryPlanner(prior, replace(plain, j4=1.0)),
         "replan_ms_thesis": BaseTrajectoryPlanner(prior, THESIS_SIZED),
     }
     results = {}
