@@ -501,8 +501,7 @@ class World:
         self.fast_path = True
         """Whether :meth:`advance` may take the contact-free fast path (False: always pymunk)."""
         self._commands = np.empty((65, 3))
-        self._field: np.ndarray | None = None  # the clearance field, the map frame: on first use
-        self._frame = np.zeros(5)
+        self._frame = np.array(grid.frame, dtype=float)  # as the fast path's kernel takes it
         self.free_periods = 0
         """Periods :meth:`advance` computed on the fast path since construction."""
         self.obstacles: tuple[Obstacle, ...] = ()
@@ -712,12 +711,9 @@ class World:
                 b.velocity != (0.0, 0.0) or b.angular_velocity != 0.0 for b in self._movable_bodies
             )
         ):
-            if self._field is None:
-                self._field = self.grid.clearance_field
-                self._frame = np.array(self.grid.frame, dtype=float)
             circles, segments = self.obstacle_geometry()
             free, vx, vy, w_end, last, end, replay = free_period_kernel(
-                self._field, self._frame, self._outline, self._half_gap, self._r_max,
+                self.grid.clearance_field, self._frame, self._outline, self._half_gap, self._r_max,
                 circles, segments, x, y, a, v.x, v.y, w, disp, dt, poses, self._commands,
                 self._leaf, self._verts,
             )  # fmt: skip
