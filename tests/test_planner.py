@@ -605,3 +605,36 @@ def test_a_preferred_margin_is_kept_where_it_costs_little_and_spent_where_it_mus
     wide = BaseTrajectoryPlanner(prior, dataclasses.replace(BLIND, preferred_margin=0.6))
     fallback = wide.replan(pose, laser, 0.0)
     assert fallback is not None and np.array_equal(fallback.u2, plain_plan.u2)
+
+
+def test_an_overridden_command_keeps_the_wheels_model_on_the_controller(ideal):
+    """A learner (or a shield) sends other commands than the planner's: told of them, the
+    planner's model of the wheels follows the controller; not told, it drifts off."""
+    chair_profile = ideal.with_overrides(LAGGED)
+    grid = GridMap.from_occupancy(np.zeros((200, 400), dtype=bool), 0.05)
+    _, path = corridor_prior(ideal)
+    prior = Prior(grid, path, chair_profile)
+    told, untold = (BaseTrajectoryPlanner(prior, PlannerParams()) for _ in range(2))
+    chair = SimChair(grid, chair_profile, start_pose=(3.0, 5.0, 0.2))
+    chair.reset(seed=0)
+    planned = told._steering.angle(np.repeat([0.09, -0.11, 0.0], 15), told.params.u1)
+    sent = np.repeat([-0.11, 0.05, 0.09], 15)  # what really went to the chair
+    gap = {told: [], untold: []}
+    for k, u in enumerate(sent):
+        for p in gap:
+            p._command(float(planned[k]))  # what act() sends through the model
+        told.overridden((told.params.u1, float(u)))
+        chair.step(told.params.u1, float(u))
+        for p in gap:
+            gap[p].append(abs(p.wheels - chair.controller.steering_angle_now))
+    # as in the test above: the model is the controller's but for the periods of a change of side
+    assert max(gap[told]) < 0.05 and np.count_nonzero(np.array(gap[told]) > 1e-9) <= 25
+    assert max(gap[untold]) > 0.5
+    # telling it what it sent itself changes nothing
+    again = BaseTrajectoryPlanner(prior, PlannerParams())
+    for phi in planned[:10]:
+        again._command(float(phi))
+    before = (again.wheels, again._sent.copy())
+    again.overridden((again.params.u1, float(again._steering.u2_for_angle(planned[9], again.params.u1))))
+    assert again.wheels == pytest.approx(before[0], abs=1e-12)
+    np.testing.assert_allclose(again._sent, before[1], atol=1e-9)

@@ -210,6 +210,8 @@ class BaseTrajectoryPlanner(Agent):
         self.waited: int | None = None
         """Control periods waited since no candidate was clear (``wait_time``); None while a
         plan is being driven."""
+        self._before: tuple[float, float] | None = None  # (wheels, oldest sent) before the
+        # last period's command, for overridden()
         self.wheels = 0.0
         """The wheels' angle [rad] by the planner's own model of the steering (delay_aware):
         its commands through the profile's delay and slew, from straight at the start."""
@@ -263,6 +265,7 @@ class BaseTrajectoryPlanner(Agent):
         :func:`~trax_gym.planner.rollout.lagged_tangents`), and φ joins the commands sent."""
         m = len(self._sent)
         (d_l, d_r), (s_l, s_r) = self._delays, self._slew_steps
+        self._before = (self.wheels, float(self._sent[0]) if m else 0.0)
         now = self.wheels
         t_l = float(self._sent[m - d_l]) if d_l else phi
         t_r = float(self._sent[m - d_r]) if d_r else phi
@@ -274,6 +277,20 @@ class BaseTrajectoryPlanner(Agent):
         if m:
             self._sent[:-1] = self._sent[1:]
             self._sent[-1] = phi
+
+    def overridden(self, command) -> None:
+        """The chair was sent ``command`` (u1, u2) this period instead of what :meth:`act`
+        returned (a learner under training drove, or a shield stepped in): the wheels' model
+        (``delay_aware``) takes the command sent, so later predictions start from the wheels
+        where they really are. Call it after :meth:`act`, once per period."""
+        if not self.params.delay_aware or self._before is None:
+            return
+        self.wheels, oldest = self._before
+        m = len(self._sent)
+        if m:  # undo the shift of the last period
+            self._sent[1:] = self._sent[:-1].copy()
+            self._sent[0] = oldest
+        self._command(float(self._steering.angle(float(command[1]), self.params.u1)))
 
     def _time_to_replan(self, pose: np.ndarray) -> bool:
         """Replan after ``replan_steps`` control periods, or once the chair has driven

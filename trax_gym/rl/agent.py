@@ -33,6 +33,8 @@ from trax_gym.rl.numpy_policy import (
 from trax_gym.rl.observation import LearningObservation
 
 SHIPPED = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "dagger")
+"""How a policy was trained (a card's ``algo``); :func:`algo_class` gives its model class."""
 POLICY_FILE = "policy.yaml"
 MODEL_FILE = "model.zip"
 
@@ -54,16 +56,19 @@ def read_policy_card(folder: str | Path) -> dict[str, Any]:
     for key in ("algo", "observation", "action_low", "action_high"):
         if key not in card:
             raise ValueError(f"{card_path}: field {key!r} is missing")
-    if card["algo"] not in ("ppo", "sac"):
-        raise ValueError(f"{card_path}: field 'algo' must be ppo or sac (got {card['algo']!r})")
+    if card["algo"] not in ALGOS:
+        raise ValueError(
+            f"{card_path}: field 'algo' must be one of {', '.join(ALGOS)} (got {card['algo']!r})"
+        )
     return card
 
 
 def algo_class(name: str) -> Any:
-    """The stable-baselines3 class of ``ppo`` or ``sac``."""
+    """The stable-baselines3 class of a card's ``algo``: ``ppo``, ``sac``, or ``dagger`` (the
+    imitation of :mod:`trax_gym.rl.imitation` trains a PPO policy's network)."""
     from stable_baselines3 import PPO, SAC
 
-    return {"ppo": PPO, "sac": SAC}[name]
+    return {"ppo": PPO, "sac": SAC, "dagger": PPO}[name]
 
 
 @cache

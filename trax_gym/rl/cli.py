@@ -10,11 +10,18 @@ from pathlib import Path
 def add_train_parser(sub) -> None:
     p = sub.add_parser(
         "train",
-        help="train a PPO or SAC policy (needs the rl extra)",
-        description="Train PPO or SAC on scenarios or the ladder curriculum; every run folder "
-        "keeps its configuration, command, checkpoints, evaluations and TensorBoard logs.",
+        help="train a PPO, SAC or DAgger policy (needs the rl extra)",
+        description="Train PPO or SAC on scenarios or the ladder curriculum, or imitate the "
+        "base-trajectory planner by DAgger (--algo dagger); every run folder keeps its "
+        "configuration, command, checkpoints and evaluations.",
     )
-    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
+    p.add_argument(
+        "--algo",
+        choices=("ppo", "sac", "dagger"),
+        default="ppo",
+        help="ppo, sac (reinforcement learning), or dagger (imitating the planner, "
+        "trax_gym.rl.imitation) (default: ppo)",
+    )
     p.add_argument(
         "--scenario",
         action="append",
@@ -46,8 +53,8 @@ def add_train_parser(sub) -> None:
     p.add_argument(
         "--workers",
         type=int,
-        default=1,
-        help="with --seeds: runs at once (pool: processes; local Ray: its CPUs) (default: 1)",
+        help="with --seeds: runs at once (pool: processes; local Ray: its CPUs) (default: 1); "
+        "with --algo dagger: processes collecting episodes (default: from the file)",
     )
     p.add_argument("--address", metavar="HOST:PORT", help="with --executor ray: a running cluster")
     p.add_argument("--hyperparameters", help="YAML file (default: baselines/rl/<algo>.yaml)")
@@ -106,6 +113,8 @@ def _run_train(args: argparse.Namespace) -> int:
     require("rl", "trax-gym train")
     from trax_gym.rl.train import LADDER, resolve_config, train
 
+    if args.algo == "dagger" or (args.resume and _is_dagger_run(args.out)):
+        return _run_dagger(args)
     if args.seeds is not None or args.executor != "pool" or args.address:
         return _run_seeds(args)
     if args.resume:
@@ -137,6 +146,64 @@ def _run_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_dagger_run(out: str | None) -> bool:
+    import yaml
+
+    run_file = Path(out or "") / "run.yaml"
+    if not out or not run_file.is_file():
+        return False
+    record = yaml.safe_load(run_file.read_text(encoding="utf-8")) or {}
+    return isinstance(record, dict) and record.get("algo") == "dagger"
+
+
+def _run_dagger(args: argparse.Namespace) -> int:
+    """``--algo dagger``: imitate the planner (:func:`trax_gym.rl.imitation.train_imitation`)."""
+    from trax_gym.rl.imitation import resolve_config, train_imitation
+
+    unused = {
+        "--steps": args.steps is not None,
+        "--envs": args.envs is not None,
+        "--seeds": args.seeds is not None,
+        "--ladder": args.ladder,
+        "--subprocess": args.subprocess,
+        "--dummy-vec": args.dummy_vec,
+        "--executor": args.executor != "pool",
+        "--address": bool(args.address),
+    }
+    given = [name for name, used in unused.items() if used]
+    if given:
+        raise SystemExit(
+            f"--algo dagger does not take {', '.join(given)}: it runs by iterations of collected "
+            "episodes (iterations, episodes, workers in baselines/rl/dagger.yaml)"
+        )
+    if args.workers is not None and args.workers < 1:
+        raise SystemExit(f"--workers must be a whole number >= 1 (got {args.workers})")
+    progress = not args.no_progress
+    try:
+        if args.resume:
+            if not args.out:
+                raise SystemExit("--resume needs --out RUN_FOLDER")
+            folder = train_imitation(args.out, resume=True, progress=progress)
+        else:
+            if not args.scenario:
+                raise SystemExit("give --scenario NAME (repeatable), e.g. buildings-train")
+            overrides = {"seed": args.seed}
+            if args.workers is not None:
+                overrides["workers"] = args.workers
+            config = resolve_config(
+                list(args.scenario), hyperparameters=args.hyperparameters, overrides=overrides
+            )
+            out = args.out or time.strftime(f"runs/dagger-{config.key}-{args.seed}-%Y%m%d-%H%M%S")
+            folder = train_imitation(out, config, progress=progress)
+    except KeyboardInterrupt:
+        out = args.out or "RUN_FOLDER"
+        print(f"\ninterrupted; finished episodes are kept: trax-gym train --resume --out {out}")
+        return 130
+    print(f"policy: {Path(folder) / 'model.zip'}  (card: policy.yaml; run: run.yaml)")
+    print(f"benchmark it: trax-gym benchmark --agents policy:{folder} --scenario NAME")
+    return 0
+
+
 def _run_seeds(args: argparse.Namespace) -> int:
     """``--seeds A:B``: one independent run per seed, on a process pool or on Ray
     (:func:`trax_gym.rl.train.train_seeds`)."""
@@ -151,6 +218,7 @@ def _run_seeds(args: argparse.Namespace) -> int:
         raise SystemExit("--resume continues one run: --resume --out RUN_FOLDER, without --seeds")
     if args.address and args.executor != "ray":
         raise SystemExit(f"--address {args.address}: needs --executor ray")
+    args.workers = 1 if args.workers is None else args.workers
     if args.workers < 1:
         raise SystemExit(f"--workers must be a whole number >= 1 (got {args.workers})")
     if bool(args.scenario) == bool(args.ladder):

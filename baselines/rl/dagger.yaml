@@ -1,0 +1,31 @@
+# DAgger hyper-parameters for `trax-gym train --algo dagger`: a policy that imitates the
+# base-trajectory planner (trax_gym.rl.imitation). Keyed by target like ppo.yaml; fields:
+# trax_gym.rl.imitation.ImitationConfig.
+default:
+  observation: v2                 # v1 + the last second of commands and 4 frames of motion: the
+                                  # planner's command depends on where the wheels are going, which
+                                  # the steering delay and slew hide from v1's last command
+  action_low: [0.0, -0.15]        # the box of the other policies; the planner drives u1 = 0.15
+  action_high: [0.20, 0.15]       # and u2 within [-0.11, 0.09] on the buildings, all inside it
+  net_arch: [256, 256]            # 58 inputs; a route is a sequence of sharp decisions (door
+                                  # turns) that 128 x 128 fitted less closely (docs/rl.md)
+  iterations: 3                   # DAgger collections after the planner's own
+  episodes: 0                     # per iteration; 0: one per target world
+  beta: 0.5                       # iteration k: the planner drives a period with probability 0.5^k
+  noise_std: 0.02                 # iteration 0 (DART): an AR(1) noise on u2, 0.02 spread (about
+  noise_correlation: 0.9          # 0.02 rad at the wheels), correlated over about 1 s: the steering's
+                                  # lag filters out anything faster
+  epochs: 30
+  batch_size: 1024
+  learning_rate: 0.001            # Adam, cosine-annealed over the epochs of each training
+  workers: 2                      # the planner's replanning is most of the cost: one per core
+  time_limit: 120.0               # [s] per collected episode (routes take 50-80 s at 0.3 m/s)
+  curve_scenarios: []             # empty: for buildings-train, the 45 feasible test worlds
+  curve_time_limit: 90.0
+  randomise:
+    enabled: false
+
+# The buildings train split: every world once per iteration, each with its own chair.
+buildings-train:
+  randomise:                      # trax_gym.rl.randomise: the ranges and where each comes from
+    enabled: true
