@@ -114,7 +114,7 @@ def test_configuration_errors_name_the_field():
         ImitationConfig(target=("buildings-test",))
     with pytest.raises(ConfigError, match="episodes"):
         resolve_config(["LTurn"], overrides={"episodes": -1})
-    assert resolve_config(["buildings-train"]).randomise.enabled
+    assert not resolve_config(["buildings-train"]).randomise.enabled
     assert not resolve_config(["LTurn"]).randomise.enabled
 
 
@@ -138,8 +138,10 @@ def test_a_run_is_a_policy_agent_and_resumes_where_it_stopped(tmp_path):
     rows = (run / "eval" / "curve.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[0].startswith("iteration,records")
     # the folder drives as an agent, by its numpy actor
-    agent = make_agent(f"policy:{run}", Prior.from_scenario(
-        gym.make("trax_gym/StraightCorridor-v0").unwrapped.scenario))
+    agent = make_agent(
+        f"policy:{run}",
+        Prior.from_scenario(gym.make("trax_gym/StraightCorridor-v0").unwrapped.scenario),
+    )
     assert agent.parameters()["algo"] == "dagger" and agent.parameters()["actor"] == "numpy"
     # an interruption during iteration 1: one episode kept, no training of it yet
     record = yaml.safe_load((run / "run.yaml").read_text())

@@ -635,6 +635,8 @@ def test_an_overridden_command_keeps_the_wheels_model_on_the_controller(ideal):
     for phi in planned[:10]:
         again._command(float(phi))
     before = (again.wheels, again._sent.copy())
-    again.overridden((again.params.u1, float(again._steering.u2_for_angle(planned[9], again.params.u1))))
+    again.overridden(
+        (again.params.u1, float(again._steering.u2_for_angle(planned[9], again.params.u1)))
+    )
     assert again.wheels == pytest.approx(before[0], abs=1e-12)
     np.testing.assert_allclose(again._sent, before[1], atol=1e-9)

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from trax_gym.config import ConfigError, from_mapping, load_yaml, merge, to_mapping
+from trax_gym.config import ConfigError, from_mapping, to_mapping
 from trax_gym.rl.randomise import Randomisation
 from trax_gym.rl.targets import BUILDINGS_TEST, BUILDINGS_TRAIN, expand
 
@@ -116,11 +116,15 @@ class ImitationConfig:
             if not isinstance(value, int) or value < (0 if name == "iterations" else 1):
                 raise ConfigError("must be a positive integer", field=name, value=value)
         if not isinstance(self.episodes, int) or self.episodes < 0:
-            raise ConfigError("must be 0 (one per world) or more", field="episodes", value=self.episodes)
+            raise ConfigError(
+                "must be 0 (one per world) or more", field="episodes", value=self.episodes
+            )
         if not 0.0 <= self.beta <= 1.0:
             raise ConfigError("must lie in [0, 1]", field="beta", value=self.beta)
         if not 0.0 <= self.noise_correlation < 1.0:
-            raise ConfigError("must lie in [0, 1)", field="noise_correlation", value=self.noise_correlation)
+            raise ConfigError(
+                "must lie in [0, 1)", field="noise_correlation", value=self.noise_correlation
+            )
         for name in ("noise_std", "learning_rate", "time_limit", "curve_time_limit"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
@@ -160,19 +164,10 @@ def resolve_config(
     overrides: dict[str, Any] | None = None,
 ) -> ImitationConfig:
     """``default`` of the hyper-parameter file, then the target's section, then ``overrides``."""
-    from trax_gym.rl.train import hyperparameters_file
+    from trax_gym.rl.train import hyperparameters_file, target_section
 
     source = Path(hyperparameters) if hyperparameters else hyperparameters_file("dagger")
-    sections = load_yaml(source)
-    if not isinstance(sections, dict):
-        raise ConfigError("must map target keys to settings", source=str(source))
-    key = ImitationConfig(target=tuple(target)).key
-    data: dict[str, Any] = {}
-    for name in ("default", key):
-        section = sections.get(name) or {}
-        if not isinstance(section, dict):
-            raise ConfigError("must be a mapping", field=name, source=str(source))
-        data = merge(data, section) if data else dict(section)
+    data = target_section(source, ImitationConfig(target=tuple(target)).key)
     data = {**data, "target": list(target), **(overrides or {})}
     return from_mapping(ImitationConfig, data, source=source)
 
@@ -221,12 +216,12 @@ def collect_episode(
     high = np.asarray(settings["action_high"], dtype=np.float64)
     learning = make_learning_env(
         scenario,
-        action_low=low,
-        action_high=high,
+        action_low=tuple(low),
+        action_high=tuple(high),
         observation=settings["observation"],
         randomise=settings["randomise"],
     )
-    env = learning.env  # the TraxEnv (randomised); the features are kept here
+    env: Any = learning.env  # the TraxEnv (randomised); the features are kept here
     features = learning.features
     policy = _student(student)
     rng = np.random.default_rng([int(seed), 0xDA66])
@@ -256,7 +251,7 @@ def collect_episode(
             command = np.asarray(command, dtype=np.float64)
             if policy is None:
                 noise = a_noise * noise + s_noise * rng.standard_normal()
-                sent = np.clip(command + [0.0, noise], low, high)
+                sent = np.clip(command + np.array([0.0, noise]), low, high)
                 if command[0] <= 0.0:  # the planner stands still (waiting): so does the chair
                     sent = command
                 by_expert = True
@@ -281,7 +276,7 @@ def collect_episode(
                 break
     finally:
         learning.close()
-    size = features.space.shape[0]
+    size = int(np.prod(features.space.shape or (0,)))
     return {
         "scenario": scenario,
         "seed": int(seed),
@@ -305,9 +300,10 @@ def drive_policy(scenario: str, seed: int, settings: dict[str, Any], student: st
         observation=settings["observation"],
     )
     policy = _student(student)
+    trax: Any = env.unwrapped
     try:
         x, info = env.reset(seed=int(seed))
-        steps = round(settings["curve_time_limit"] / float(env.unwrapped.dt))
+        steps = round(settings["curve_time_limit"] / float(trax.dt))
         for _ in range(steps):
             x, _, terminated, truncated, info = env.step(policy.predict(x))
             if info["is_success"]:
@@ -337,7 +333,8 @@ def _worker_init() -> None:
 def _call(job: tuple) -> tuple:
     """(the result, the job) of a job (function name, args, kwargs, tag)."""
     name, args, kwargs = job[:3]
-    return {"collect": collect_episode, "drive": drive_policy}[name](*args, **kwargs), job
+    work: Any = {"collect": collect_episode, "drive": drive_policy}[name]
+    return work(*args, **kwargs), job
 
 
 def run_jobs(jobs: list[tuple], workers: int, desc: str, progress: bool):
@@ -379,7 +376,7 @@ def make_model(config: ImitationConfig):
     from trax_gym.rl.envs import make_learning_env
 
     first = config.scenarios()[0]
-    kwargs = {
+    kwargs: dict[str, Any] = {
         "action_low": config.action_low,
         "action_high": config.action_high,
         "observation": config.observation,
@@ -443,7 +440,9 @@ def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, 
                     "iteration": int(path.parent.name.split("_")[1]),
                     "outcome": str(data["outcome"]),
                     "steps": int(data["steps"]),
-                    "expert_share": float(np.mean(data["expert_drove"])) if len(data["expert_drove"]) else 1.0,
+                    "expert_share": float(np.mean(data["expert_drove"]))
+                    if len(data["expert_drove"])
+                    else 1.0,
                 }
             )
     if not xs:
@@ -452,7 +451,7 @@ def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, 
 
 
 def _save_episode(path: Path, result: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
+    tmp = path.with_name(".tmp-" + path.name)  # not an ep_*.npz until it is whole
     np.savez(
         tmp,
         observations=result["observations"],
@@ -463,12 +462,6 @@ def _save_episode(path: Path, result: dict[str, Any]) -> None:
         scenario=np.array(result["scenario"]),
         seed=np.array(result["seed"]),
     )
-    os.replace(tmp, path)
-
-
-def _write_yaml(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
     os.replace(tmp, path)
 
 
@@ -485,7 +478,7 @@ def train_imitation(
 
     from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE
     from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
-    from trax_gym.rl.train import _machine, _versions
+    from trax_gym.rl.train import _machine, _versions, _write_yaml
 
     run_dir = Path(run_dir)
     run_file = run_dir / "run.yaml"
@@ -494,7 +487,9 @@ def train_imitation(
             raise FileNotFoundError(f"{run_dir}: no run to resume (no run.yaml)")
         record = yaml.safe_load(run_file.read_text(encoding="utf-8"))
         if not isinstance(record, dict) or not isinstance(record.get("config"), dict):
-            raise ConfigError("is not a DAgger run record (no 'config' mapping)", source=str(run_file))
+            raise ConfigError(
+                "is not a DAgger run record (no 'config' mapping)", source=str(run_file)
+            )
         config = from_mapping(ImitationConfig, record["config"], source=run_file)
     else:
         if config is None:
@@ -559,9 +554,12 @@ def train_imitation(
             export_numpy_policy(model).save(checkpoints / f"iter_{k}.npz")
             npz = checkpoints / f"iter_{k}.npz"
             row = _curve_row(config, settings, k, npz, episodes, len(x), progress)
-            row["wall_seconds"] = float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started
+            row["wall_seconds"] = (
+                float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started
+            )
             with curve_file.open("a", encoding="utf-8") as fh:
                 fh.write(",".join(_fmt(row[f]) for f in CURVE_FIELDS) + "\n")
+            plot_curve(curve_file)
             record.setdefault("losses", {})[k] = round(loss, 6)
             record["iterations_done"] = k
             _write_yaml(run_file, _timed(record, started))
@@ -575,7 +573,7 @@ def train_imitation(
     model.save(str(tmp))
     os.replace(tmp, run_dir / MODEL_FILE)
     x, _, episodes = _load_records(data_dir)
-    record.update(finished=True, records=int(len(x)), timesteps=int(sum(e["steps"] for e in episodes)))
+    record.update(finished=True, records=len(x), timesteps=int(sum(e["steps"] for e in episodes)))
     _write_yaml(run_file, record)
     card = {
         "algo": "dagger",
@@ -597,8 +595,46 @@ def train_imitation(
     return run_dir
 
 
+def plot_curve(curve_file: Path) -> Path | None:
+    """``curve.png`` beside ``curve.csv``: success, collision and timeout on the learning
+    curve's worlds against the environment steps collected; None without matplotlib (the
+    ``render`` extra) or without rows."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    rows = np.genfromtxt(curve_file, delimiter=",", names=True, ndmin=1)
+    if rows.size == 0:
+        return None
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), dpi=120)
+    steps = rows["env_steps"] / 1e3
+    for key, colour, marker in (
+        ("success", "#009E73", "o"),
+        ("collision", "#D55E00", "x"),
+        ("timeout", "#0072B2", "s"),
+    ):
+        ax.plot(steps, 100 * rows[key], marker=marker, color=colour, label=key)
+    for x, k in zip(steps, rows["iteration"]):
+        ax.annotate(f"iteration {int(k)}", (x, 94), ha="center", fontsize=7, color="0.35")
+    ax.set_xlabel("environment steps collected [thousands]")
+    ax.set_ylabel("% of the curve's worlds")
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3, frameon=False)
+    fig.tight_layout()
+    out = curve_file.with_suffix(".png")
+    fig.savefig(out)
+    plt.close(fig)
+    return out
+
+
 def _timed(record: dict[str, Any], started: float) -> dict[str, Any]:
-    record["wall_seconds"] = round(float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1)
+    record["wall_seconds"] = round(
+        float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
+    )
     return record
 
 
@@ -608,10 +644,12 @@ def _fmt(value: float) -> str:
 
 def _curve_row(config, settings, k, student: Path, episodes, records, progress) -> dict[str, float]:
     worlds = config.curve()
-    outcomes = []
+    outcomes: list[str] = []
     if worlds:
         plain = {**settings, "curve_time_limit": config.curve_time_limit}
-        jobs = [("drive", (w, 1000 + i, plain, str(student)), {}, i) for i, w in enumerate(worlds)]
+        jobs: list[tuple] = [
+            ("drive", (w, 1000 + i, plain, str(student)), {}, i) for i, w in enumerate(worlds)
+        ]
         outcomes = [r for r, _ in run_jobs(jobs, config.workers, f"iteration {k} curve", progress)]
     n = max(len(outcomes), 1)
     mine = [e for e in episodes if e["iteration"] == k]
@@ -636,4 +674,3 @@ __all__ = [
     "resolve_config",
     "train_imitation",
 ]
-

@@ -161,18 +161,23 @@ def resolve_config(
     section keyed by the target (e.g. ``StraightCorridor+LTurn`` or ``ladder``), then
     ``overrides`` (command-line values)."""
     source = Path(hyperparameters) if hyperparameters else hyperparameters_file(algo)
+    data = target_section(source, TrainConfig(algo=algo, target=tuple(target)).key)
+    data = {**data, "algo": algo, "target": list(target), **(overrides or {})}
+    return from_mapping(TrainConfig, data, source=source)
+
+
+def target_section(source: Path, key: str) -> dict[str, Any]:
+    """A hyper-parameter file's ``default`` section merged with the section named ``key``."""
     sections = load_yaml(source)
     if not isinstance(sections, dict):
         raise ConfigError("must map target keys to settings", source=str(source))
     data: dict[str, Any] = {}
-    key = TrainConfig(algo=algo, target=tuple(target)).key
     for name in ("default", key):
         section = sections.get(name) or {}
         if not isinstance(section, dict):
             raise ConfigError("must be a mapping", field=name, source=str(source))
         data = merge(data, section) if data else dict(section)
-    data = {**data, "algo": algo, "target": list(target), **(overrides or {})}
-    return from_mapping(TrainConfig, data, source=source)
+    return data
 
 
 # -- the run folder --------------------------------------------------------------------------------
