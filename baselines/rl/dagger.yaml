@@ -9,7 +9,7 @@ default:
   action_high: [0.20, 0.15]       # and u2 within [-0.11, 0.09] on the buildings, all inside it
   net_arch: [256, 256]            # 58 inputs; a route is a sequence of sharp decisions (door
                                   # turns) that 128 x 128 fitted less closely (docs/rl.md)
-  iterations: 4                   # DAgger collections after the planner's own
+  iterations: 3                   # DAgger collections after the planner's own
   episodes: 0                     # per iteration; 0: one per target world
   beta: 0.5                       # iteration k: the planner drives a period with probability 0.5^k
   noise_std: 0.02                 # iteration 0 (DART): an AR(1) noise on u2, 0.02 spread (about

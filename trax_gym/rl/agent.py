@@ -32,7 +32,7 @@ from trax_gym.rl.numpy_policy import (
 )
 from trax_gym.rl.observation import LearningObservation
 
-SHIPPED = ("ppo", "sac")
+SHIPPED = ("ppo", "sac", "dagger")
 ALGOS = ("ppo", "sac", "dagger")
 """How a policy was trained (a card's ``algo``); :func:`algo_class` gives its model class."""
 POLICY_FILE = "policy.yaml"
