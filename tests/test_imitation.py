@@ -181,3 +181,16 @@ def test_the_command_line_refuses_what_dagger_does_not_take(tmp_path, capsys):
     capsys.readouterr()
     assert main(["train", "--resume", "--out", str(run)]) == 2
     assert "not a DAgger run record" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_collected_episodes_are_the_same_in_worker_processes():
+    from trax_gym.rl.imitation import run_jobs
+
+    jobs = [("collect", ("StraightCorridor", k, PLAIN), {}, k) for k in range(2)]
+    here = {job[3]: r for r, job in run_jobs(jobs, 1, "here", False)}
+    pooled = {job[3]: r for r, job in run_jobs(jobs, 2, "pool", False)}
+    assert sorted(pooled) == [0, 1]
+    for k in pooled:
+        np.testing.assert_array_equal(pooled[k]["labels"], here[k]["labels"])
+        assert pooled[k]["outcome"] == here[k]["outcome"] == "success"

@@ -42,6 +42,7 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
@@ -234,9 +235,10 @@ def _collect(results, path: Path, total: int, records: list[dict[str, Any]]) -> 
         ) from None
 
 
-def _pool_results(calls: list[tuple], workers: int):
-    """(episode records as they finish, stop) on a pool of spawned worker processes; ``stop``
-    shuts the pool down, or kills its workers mid-episode when the records were not all read."""
+def _pool_results(calls: list[tuple], workers: int, job: Callable[..., Any] | None = None):
+    """(episode records as they finish, stop) on a pool of spawned worker processes, each
+    record ``job(*call)`` (default: :func:`_job`, one benchmark episode); ``stop`` shuts the
+    pool down, or kills its workers mid-episode when the records were not all read."""
     import os
 
     pool = ProcessPoolExecutor(
@@ -254,7 +256,7 @@ def _pool_results(calls: list[tuple], workers: int):
         main = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:
-            futures = [pool.submit(_job, *call) for call in calls]
+            futures = [pool.submit(job or _job, *call) for call in calls]
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)

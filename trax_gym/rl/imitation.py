@@ -39,8 +39,6 @@ and a finished iteration's training is not repeated.
 from __future__ import annotations
 
 import os
-import shlex
-import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -325,11 +323,6 @@ def episode_seed(seed: int, iteration: int, index: int) -> int:
 # -- parallel work -----------------------------------------------------------------------------
 
 
-def _worker_init() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-
 def _call(job: tuple) -> tuple:
     """(the result, the job) of a job (function name, args, kwargs, tag)."""
     name, args, kwargs = job[:3]
@@ -347,21 +340,17 @@ def run_jobs(jobs: list[tuple], workers: int, desc: str, progress: bool):
                 yield _call(job)
                 bar.update()
             return
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-        from multiprocessing import get_context
+        from trax_gym.benchmark.runner import _pool_results
 
-        pool = ProcessPoolExecutor(min(workers, len(jobs)), get_context("spawn"), _worker_init)
+        # the benchmark's pool: workers that ignore Ctrl-C, die with this process, and are
+        # killed mid-episode when the results are not all read (Ctrl-C, a failed episode)
+        results, stop = _pool_results([(job,) for job in jobs], workers, job=_call)
         try:
-            futures = [pool.submit(_call, job) for job in jobs]
-            for fut in as_completed(futures):
-                yield fut.result()
+            for result in results:
+                yield result
                 bar.update()
-        except BaseException:  # Ctrl-C or a failed episode: the workers' episodes are dropped
-            for process in list(getattr(pool, "_processes", {}).values()):
-                process.terminate()
-            raise
         finally:
-            pool.shutdown(wait=False, cancel_futures=True)
+            stop()
 
 
 # -- training --------------------------------------------------------------------------------
@@ -400,9 +389,8 @@ def fit(model, observations: np.ndarray, labels: np.ndarray, config: ImitationCo
 
     policy = model.policy
     policy.set_training_mode(True)
+    # the actor's layers (the flat observation's extractor has no parameters)
     params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
-    if hasattr(policy, "features_extractor"):
-        params += list(policy.features_extractor.parameters())
     optimiser = torch.optim.Adam(params, lr=config.learning_rate)
     x_all = torch.as_tensor(observations, dtype=torch.float32)
     y_all = torch.as_tensor(labels, dtype=torch.float32)
@@ -478,7 +466,7 @@ def train_imitation(
 
     from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE
     from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
-    from trax_gym.rl.train import _machine, _versions, _write_yaml
+    from trax_gym.rl.train import _write_yaml, start_run
 
     run_dir = Path(run_dir)
     run_file = run_dir / "run.yaml"
@@ -497,21 +485,7 @@ def train_imitation(
         from trax_gym.rl.envs import check_scenarios
 
         check_scenarios([*config.scenarios(), *config.curve()])
-        if run_file.exists():
-            raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
-        run_dir.mkdir(parents=True, exist_ok=True)
-        record = {
-            "algo": "dagger",
-            "config": to_mapping(config),
-            "command": command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-            "machine": _machine(),
-            "versions": _versions(),
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            "finished": False,
-            "wall_seconds": 0.0,
-            "iterations_done": -1,
-        }
-        _write_yaml(run_file, record)
+        record = start_run(run_dir, to_mapping(config), command, algo="dagger", iterations_done=-1)
     torch.set_num_threads(config.torch_threads)
     worlds = config.scenarios()
     settings = config.settings()
@@ -525,10 +499,11 @@ def train_imitation(
         curve_file.write_text(",".join(CURVE_FIELDS) + "\n", encoding="utf-8")
     from stable_baselines3 import PPO
 
-    model = make_model(config)
     done = int(record.get("iterations_done", -1))
     if done >= 0:
         model = PPO.load(str(checkpoints / f"iter_{done}.zip"), device="cpu")
+    else:
+        model = make_model(config)
     started = time.perf_counter()
     try:
         for k in range(done + 1, config.iterations + 1):

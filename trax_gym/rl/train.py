@@ -207,6 +207,28 @@ def _write_yaml(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def start_run(run_dir: Path, config: dict[str, Any], command: str | None, **extra: Any):
+    """Create a new run's folder and its ``run.yaml`` (the configuration, the command, machine,
+    versions, start time, and ``extra`` fields); returns the record. Refuses a folder that holds
+    a run already."""
+    run_file = run_dir / "run.yaml"
+    if run_file.exists():
+        raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    record = {
+        **extra,
+        "config": config,
+        "command": command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "machine": _machine(),
+        "versions": _versions(),
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        "finished": False,
+        "wall_seconds": 0.0,
+    }
+    _write_yaml(run_file, record)
+    return record
+
+
 def _machine() -> str:
     return f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}"
 
@@ -357,19 +379,7 @@ def train(
         from trax_gym.rl.envs import check_scenarios
 
         check_scenarios([*config.scenarios(), *config.evaluation(), *config.curve()])
-        if run_file.exists():
-            raise FileExistsError(f"{run_dir}: holds a run already (use --resume, or a new --out)")
-        run_dir.mkdir(parents=True, exist_ok=True)
-        record = {
-            "config": to_mapping(config),
-            "command": command or shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-            "machine": _machine(),
-            "versions": _versions(),
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
-            "finished": False,
-            "wall_seconds": 0.0,
-        }
-        _write_yaml(run_file, record)
+        record = start_run(run_dir, to_mapping(config), command)
     torch.set_num_threads(config.torch_threads)
     venv = make_vec_env(config, subprocess=subprocess, dummy=dummy)
     eval_env = make_vec_env(config, scenarios=config.evaluation(), n=1)
