@@ -194,3 +194,17 @@ def test_collected_episodes_are_the_same_in_worker_processes():
     for k in pooled:
         np.testing.assert_array_equal(pooled[k]["labels"], here[k]["labels"])
         assert pooled[k]["outcome"] == here[k]["outcome"] == "success"
+
+
+def test_a_damaged_episode_file_is_named_with_what_to_do(tmp_path):
+    from trax_gym.rl.imitation import _load_records, _save_episode
+
+    folder = tmp_path / "data" / "iter_0"
+    folder.mkdir(parents=True)
+    good = collect_episode("StraightCorridor", 1, {**PLAIN, "time_limit": 2.0})
+    _save_episode(folder / "ep_0000.npz", good)
+    x, y, episodes = _load_records(tmp_path / "data")
+    assert len(x) == len(y) == good["steps"] == episodes[0]["steps"]
+    (folder / "ep_0001.npz").write_bytes(b"PK\x03\x04 torn")  # cut off mid-write by a crash
+    with pytest.raises(ValueError, match=r"ep_0001.npz: damaged episode file .*--resume"):
+        _load_records(tmp_path / "data")

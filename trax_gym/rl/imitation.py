@@ -41,6 +41,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -420,19 +421,27 @@ def fit(model, observations: np.ndarray, labels: np.ndarray, config: ImitationCo
 def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
     xs, ys, episodes = [], [], []
     for path in sorted(folder.glob("iter_*/ep_*.npz")):
-        with np.load(path, allow_pickle=False) as data:
-            xs.append(data["observations"])
-            ys.append(data["labels"])
-            episodes.append(
-                {
-                    "iteration": int(path.parent.name.split("_")[1]),
-                    "outcome": str(data["outcome"]),
-                    "steps": int(data["steps"]),
-                    "expert_share": float(np.mean(data["expert_drove"]))
-                    if len(data["expert_drove"])
-                    else 1.0,
-                }
-            )
+        try:
+            # numpy leaves the file open when it is not a whole npz: open it here
+            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in ("observations", "labels", "expert_drove")}
+                outcome, steps = str(data["outcome"]), int(data["steps"])
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise ValueError(
+                f"{path}: damaged episode file ({exc}); delete it and --resume collects that "
+                "episode again"
+            ) from None
+        xs.append(arrays["observations"])
+        ys.append(arrays["labels"])
+        drove = arrays["expert_drove"]
+        episodes.append(
+            {
+                "iteration": int(path.parent.name.split("_")[1]),
+                "outcome": outcome,
+                "steps": steps,
+                "expert_share": float(np.mean(drove)) if len(drove) else 1.0,
+            }
+        )
     if not xs:
         return np.zeros((0, 0), np.float32), np.zeros((0, 2), np.float32), episodes
     return np.concatenate(xs), np.concatenate(ys), episodes
