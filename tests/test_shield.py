@@ -193,3 +193,102 @@ def test_the_buildings_episode_that_hit_a_wall_end_no_longer_does():
     record = run_episode("Building297", "sac+shield", 0)
     assert record.outcome != "collision"
     assert record.agent_stats["passed"] > 0  # it still lets the policy drive
+
+
+def test_the_map_is_checked_from_the_localised_pose_not_the_drifted_odometry():
+    """Odometry drifts about 1 % of the distance, and a wall checked in the odometry's frame is
+    checked in the wrong place (Building255: 0.17 m after 21 m, then a door's jamb beside the
+    chair, out of the laser's view). With the odometry 0.12 m to the side of the truth, the
+    shield's pose follows the laser onto the map; told not to localise, it keeps the offset."""
+    offset = np.array([0.0, 0.12, 0.0], dtype=np.float32)
+    for localize in (True, False):
+        env = gym.make("trax_gym/LTurn-v0")
+        obs, info = env.reset(seed=0)
+        prior = Prior.from_scenario(env.unwrapped.scenario)
+        shield = Shield(make_agent("pure-pursuit", prior), prior, ShieldParams(localize=localize))
+        errors = []
+        for _ in range(30):
+            truth = info["true_pose"]
+            obs, _, _, _, info = env.step(shield.act({**obs, "pose": obs["pose"] + offset}))
+            errors.append(np.hypot(*(shield.pose[:2] - truth[:2])))
+        env.close()
+        if localize:
+            assert max(errors[10:]) < 0.03
+        else:
+            assert min(errors) > 0.11
+
+
+def test_an_obstacle_out_of_the_lasers_view_is_remembered_until_seen_through():
+    """The 180° laser sits at the front: an unmapped obstacle seen ahead is invisible once it is
+    beside the chair, where a turn sweeps the side into it (Building123, 063, 237). The shield
+    keeps the returns the map does not explain while they are near the chair; it forgets them
+    when the laser reaches past where they were."""
+    prior, shield = _corridor_shield(localize=False)
+    geometry, laser = prior.profile.geometry, prior.profile.laser
+    far = np.full(laser.beams, laser.max_range)
+    angles = laser.angles
+
+    def observe(pose, ranges):
+        obs = {
+            "pose": np.asarray(pose, dtype=np.float32),
+            "velocity": np.zeros(2, dtype=np.float32),
+            "laser": ranges.astype(np.float32),
+        }
+        return shield.act(obs)
+
+    def returns_at(pose, point):
+        """Ranges from ``pose`` seeing a 5-beam face through ``point`` (x, y)."""
+        lx, ly = pose[0] + geometry.laser_x, pose[1]
+        bearing = math.atan2(point[1] - ly, point[0] - lx)
+        ranges = far.copy()
+        beam = int(np.argmin(np.abs(angles - bearing)))
+        ranges[beam - 2 : beam + 3] = math.hypot(point[0] - lx, point[1] - ly)
+        return ranges
+
+    box = np.array([6.6, 0.9 + 0.36])  # ahead, 0.36 m left of the centre line
+    a = np.array([5.0, 0.9, 0.0])
+    beside = np.array([box[0] - 0.3, 0.9, 0.0])  # the box 0.3 m ahead of the axle, at the side
+    assert observe(a, returns_at(a, box))[0] > 0  # seen ahead, beside the path: it may drive
+    memory = shield.params.scan_memory  # the last scans' returns are kept anyway
+    for _ in range(memory + 2):  # out of view, inside the grown footprint: stop
+        assert observe(beside, far)[0] == 0
+    back = np.array([box[0] - 1.2, 0.9, 0.0])  # the laser looks past where it was: forgotten
+    for _ in range(memory):
+        observe(back, far)
+    assert observe(beside, far)[0] > 0
+
+    _, shield = _corridor_shield(localize=False, obstacle_memory=0.0)
+    observe(a, returns_at(a, box))
+    for _ in range(memory):
+        observe(beside, far)
+    assert observe(beside, far)[0] > 0  # without the memory it drives on into it
+
+
+def test_an_agent_that_models_its_commands_is_told_what_was_sent_instead():
+    """The planner predicts from its own wheels (the commands in the steering pipeline): after a
+    replacement it must be told the command the chair really got, and only then."""
+
+    class Listening(StraightAhead):
+        def reset(self):
+            super().reset()
+            self.told = []
+
+        def overridden(self, command):
+            self.told.append(np.array(command))
+
+    env = gym.make("trax_gym/LTurn-v0")
+    obs, _ = env.reset(seed=0)
+    prior = Prior.from_scenario(env.unwrapped.scenario)
+    inner = Listening(prior)
+    shield = Shield(inner, prior)
+    sent = []
+    for _ in range(200):
+        action = shield.act(obs)
+        sent.append(action)
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    env.close()
+    changed = [a for a in sent if not np.allclose(a, [0.2, 0.0])]
+    assert changed and len(inner.told) == len(changed)
+    np.testing.assert_allclose(np.array(inner.told), np.array(changed), atol=1e-6)

@@ -95,6 +95,12 @@ class Localized(Agent):
             "path": path_features(path, pose, self.segment).astype(np.float32),
         }
 
+    def overridden(self, command) -> None:
+        """A wrapper outside sent ``command`` instead: passed on to an inner agent that models
+        its own commands (:meth:`BaseTrajectoryPlanner.overridden`)."""
+        if hasattr(self.inner, "overridden"):
+            self.inner.overridden(command)
+
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         action = self.inner.act(self.localize(observation))
         self.status = self.inner.status

@@ -76,8 +76,12 @@ def make_agent(name: str, prior: Prior) -> Agent:
         return Shield(make_agent(name.removesuffix(SHIELDED), prior), prior)
     if name.endswith(LOCALIZED):
         from trax_gym.agents.localized import Localized
+        from trax_gym.agents.shield import Shield
 
-        return Localized(make_agent(name.removesuffix(LOCALIZED), prior), prior)
+        inner = make_agent(name.removesuffix(LOCALIZED), prior)
+        if isinstance(inner, Shield):  # the pose it is given is localised already
+            inner.localizer = None
+        return Localized(inner, prior)
     if name.startswith("policy:"):
         from trax_gym.rl.agent import PolicyAgent
 

@@ -18,11 +18,23 @@ The prediction is the nominal profile's controller, made pessimistic where the r
 - speed: towards the steady speed (4.2) times the largest drive-to-drive factor, with no slow-down
   in turns; accelerating with the shortest time constant (or the steepest ramp below
   ``linear_below_u1``), braking with the longest (the chair coasts longest);
-- pose: the tricycle arc (2.15) on the odometry pose, at ``substeps`` points per control period;
+- pose: the tricycle arc (2.15) from the map-localised pose (the shield's own
+  :class:`~trax_gym.localization.MapLocalizer`: odometry corrected by the laser against the map,
+  from the observation and the prior only), at ``substeps`` points per control period;
 - footprint: points all round the footprint's outline, at most ``point_spacing`` apart (the
   planner's §5.5 points are too sparse: a wall's end slips between them), grown by
   ``footprint_scale``, against the map and the laser returns of the last ``scan_memory`` scans
-  (grown by ``obstacle_radius``; lone returns are phantoms and dropped, as the planner does).
+  (grown by ``obstacle_radius``; lone returns are phantoms and dropped, as the planner does),
+  and the returns the map does not explain (farther than ``mapped_distance`` from its walls) for
+  as long as they are within ``obstacle_memory`` of the chair and the laser has not seen through
+  them since: the laser, at the front, cannot see what is beside the chair, and 8 scans (0.8 s)
+  are forgotten before an obstacle seen ahead is abeam.
+
+Why localised: odometry drifts about 1 % of the distance driven, and the map is checked in the
+pose's frame. On the buildings test split the odometry was 0.17 m off after 21 m, where a door's
+jamb, beside the chair and long out of the 180° laser's view, was checked in the wrong place: 16
+of 20 ``dagger+shield`` runs of Building255 hit it. Inside ``NAME+shield+loc`` the pose is
+localised already and the shield trusts it (:attr:`Shield.localizer` is None).
 
 A shield that has stood the chair still for ``call_for_help_after`` seconds with nothing clear
 calls for help (:attr:`Status.STOPPED`), as the planner does. :meth:`Shield.stats` counts the
@@ -40,6 +52,7 @@ from numba import njit
 
 from trax_gym.agents.base import Agent, Prior, Status, laser_returns
 from trax_gym.config import check
+from trax_gym.localization import MapLocalizer
 from trax_gym.models.kinematics import arc_core
 from trax_gym.planner.planner import footprint_checkpoints
 from trax_gym.planner.rollout import cell_value, mark_obstacles
@@ -67,10 +80,20 @@ class ShieldParams:
     """A return whose neighbours both differ by more than this is a phantom [m]."""
     scan_memory: int = 8
     """Scans whose returns are kept (in the odometry frame): the 180° laser loses what it passes."""
+    obstacle_memory: float = 2.0
+    """Unmapped returns are remembered while within this distance of the chair [m] (0: never).
+    Two metres cover the footprint's 1.1 m and the stopping manoeuvre's reach."""
+    mapped_distance: float = 0.10
+    """A return within this distance of a mapped wall is the wall, seen: not remembered [m]."""
+    see_through_tolerance: float = 0.10
+    """A remembered return is forgotten when three neighbouring beams towards it all reach this
+    much farther than it [m] (one beam could be a dropout)."""
     steering_levels: int = 9
     """Alternative u2 values, spread over the steering range, tried per speed level."""
     speed_fractions: tuple[float, ...] = (1.0, 0.75, 0.5, 0.25)
     """Fractions of the proposed u1 tried for the replacement (0 is the stop, always tried)."""
+    localize: bool = True
+    """Check from the map-localised pose (the module docstring); False: from the odometry pose."""
     call_for_help_after: float = 10.0
     """Seconds standing still with nothing clear before the agent's status becomes STOPPED [s]."""
 
@@ -79,6 +102,8 @@ class ShieldParams:
         check(self.point_spacing > 0, "point_spacing", self.point_spacing, "must be > 0")
         check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
         check(self.max_seconds > 0, "max_seconds", self.max_seconds, "must be > 0")
+        check(self.obstacle_memory >= 0, "obstacle_memory", self.obstacle_memory, "must be >= 0")
+        check(self.mapped_distance >= 0, "mapped_distance", self.mapped_distance, "must be >= 0")
         check(self.steering_levels >= 2, "steering_levels", self.steering_levels, "must be >= 2")
 
 
@@ -112,6 +137,8 @@ class Shield(Agent):
         grid = prior.grid
         self._occ = np.asarray(grid.occupied, dtype=bool)
         self._frame = grid.frame  # (resolution, ox, oy, cos, sin)
+        self.localizer: MapLocalizer | None = MapLocalizer() if p.localize else None
+        """Corrects the pose the check starts from; None: the observation's pose is trusted."""
         self.reset()
 
     # -- Agent ----------------------------------------------------------------------------------
@@ -121,11 +148,20 @@ class Shield(Agent):
         self.inner.reset()
         self._sent: list[float] = [0.0] * self._delay_periods  # u2 still in the pipeline
         self._memory: list[np.ndarray] = []
+        self._unmapped = np.zeros((0, 2))  # remembered returns the map does not explain
         self._standing = 0
+        self._localizing = False
+        self.pose: np.ndarray | None = None
+        """The pose the last check started from (x, y, θ) [m, m, rad]."""
         self.passed = self.replaced = self.stopped = 0
 
     def parameters(self) -> dict[str, Any]:
-        return {"inner": self.inner.name, **self.inner.parameters(), "shield": asdict(self.params)}
+        shield: dict[str, Any] = asdict(self.params)
+        if self.localizer is not None:
+            shield["localization"] = self.localizer.parameters()
+        else:
+            shield["localize"] = False
+        return {"inner": self.inner.name, **self.inner.parameters(), "shield": shield}
 
     def stats(self) -> dict[str, int]:
         """Control periods this episode: passed unchanged, replaced, and stopped by the shield."""
@@ -136,7 +172,7 @@ class Shield(Agent):
         if self.inner.status is not Status.DRIVING:
             self.status = self.inner.status
             return self._send(proposed)
-        pose = np.asarray(observation["pose"], dtype=np.float64)
+        pose = self._pose(observation)
         v, kappa = (float(x) for x in observation["velocity"])
         phi = math.atan(kappa * self._wheelbase)
         points = laser_returns(
@@ -144,7 +180,8 @@ class Shield(Agent):
         )
         self._memory.append(points)
         del self._memory[: -self.params.scan_memory]
-        occ = self._layer(np.concatenate(self._memory))
+        self._remember(pose, observation["laser"], points)
+        occ = self._layer(np.concatenate([*self._memory, self._unmapped]))
         if self.clear(pose, v, phi, proposed[None, :], occ)[0]:
             self.passed += 1
             self._standing = 0
@@ -156,15 +193,66 @@ class Shield(Agent):
             self._standing = 0
             d = np.abs((others - proposed) / self._box_scale()).sum(axis=1)
             d[~clear] = np.inf
-            return self._send(others[int(np.argmin(d))])
+            return self._override(others[int(np.argmin(d))])
         self.stopped += 1
         if abs(v) < 0.02:
             self._standing += 1
             if self._standing * self._period >= self.params.call_for_help_after:
                 self.status = Status.STOPPED
-        return self._send(np.array([0.0, self._sent[-1] if self._sent else 0.0]))
+        return self._override(np.array([0.0, self._sent[-1] if self._sent else 0.0]))
+
+    def _override(self, action: np.ndarray) -> np.ndarray:
+        """Send ``action`` in place of the inner agent's, and tell an agent that models its own
+        commands (the planner's wheels) what was really sent."""
+        if hasattr(self.inner, "overridden"):
+            self.inner.overridden(action)
+        return self._send(action)
+
+    def _pose(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        if self.localizer is None:
+            pose = np.asarray(observation["pose"], dtype=np.float64)
+        else:
+            if not self._localizing:
+                self.localizer.reset(self.prior, observation["pose"])
+                self._localizing = True
+            pose = self.localizer.update(observation)
+        self.pose = pose
+        return pose
 
     # -- the check ------------------------------------------------------------------------------
+
+    def _remember(self, pose: np.ndarray, ranges, points: np.ndarray) -> None:
+        """Update the memory of unmapped returns with this scan's ``points`` [M, 2] (map frame)."""
+        p = self.params
+        if p.obstacle_memory <= 0:
+            return
+        old = self._unmapped
+        if len(old):
+            keep = np.hypot(old[:, 0] - pose[0], old[:, 1] - pose[1]) <= p.obstacle_memory
+            old = old[keep]
+        if len(old):  # forget what the laser now sees through
+            g, spec = self._profile.geometry, self._profile.laser
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            lx = pose[0] + c * g.laser_x - s * g.laser_y
+            ly = pose[1] + s * g.laser_x + c * g.laser_y
+            dx, dy = old[:, 0] - lx, old[:, 1] - ly
+            bearing = np.arctan2(dy, dx) - pose[2] - g.laser_yaw
+            bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi
+            step = spec.fov / (spec.beams - 1)
+            beam = np.rint((bearing + 0.5 * spec.fov) / step).astype(np.int64)
+            seen = (beam >= 1) & (beam <= spec.beams - 2)
+            r = np.asarray(ranges, dtype=float)
+            b = np.clip(beam, 1, spec.beams - 2)
+            beyond = np.hypot(dx, dy) + p.see_through_tolerance
+            through = seen & (r[b - 1] > beyond) & (r[b] > beyond) & (r[b + 1] > beyond)
+            old = old[~through]
+        new = points[self.prior.grid.clearance(points) > p.mapped_distance]
+        both = np.concatenate([old, new]) if len(new) else old
+        if len(both):  # one point per half cell is enough
+            half = 0.5 * self._frame[0]
+            _, first = np.unique(np.rint(both / half).astype(np.int64), axis=0, return_index=True)
+            both = both[np.sort(first)]
+        self._unmapped = both
 
     def _layer(self, returns: np.ndarray) -> np.ndarray:
         """The map's occupancy with the laser returns [M, 2] marked (grown), as a new grid."""
