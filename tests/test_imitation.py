@@ -129,11 +129,17 @@ def test_a_run_is_a_policy_agent_and_resumes_where_it_stopped(tmp_path):
         net_arch=(32, 32),
         curve_scenarios=("StraightCorridor",),
         curve_time_limit=5.0,
+        brake_rollouts=2,
+        brake_epochs=1,
+        time_limit=20.0,
     )
     run = tmp_path / "run"
     train_imitation(run, config, progress=False)
     card = yaml.safe_load((run / "policy.yaml").read_text())
     assert card["algo"] == "dagger" and card["expert"] == "base-trajectory"
+    # the learned brake: two rollouts of the final policy, the classifier beside it
+    assert card["brake"]["rollouts"] == 2 and card["brake"]["threshold"] == 0.5
+    assert (run / "brake.npz").is_file() and len(list((run / "data" / "brake").iterdir())) == 2
     assert card["target"] == ["StraightCorridor"] and card["records"] > 500
     rows = (run / "eval" / "curve.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[0].startswith("iteration,records")
@@ -143,6 +149,7 @@ def test_a_run_is_a_policy_agent_and_resumes_where_it_stopped(tmp_path):
         Prior.from_scenario(gym.make("trax_gym/StraightCorridor-v0").unwrapped.scenario),
     )
     assert agent.parameters()["algo"] == "dagger" and agent.parameters()["actor"] == "numpy"
+    assert agent.parameters()["brake"] == {"threshold": 0.5}
     # an interruption during iteration 1: one episode kept, no training of it yet
     record = yaml.safe_load((run / "run.yaml").read_text())
     record["iterations_done"], record["finished"] = 0, False
@@ -151,8 +158,11 @@ def test_a_run_is_a_policy_agent_and_resumes_where_it_stopped(tmp_path):
     before = kept.stat().st_mtime_ns
     (run / "data" / "iter_1" / "ep_0001.npz").unlink()
     (run / "checkpoints" / "iter_1.zip").unlink()
+    brake_before = (run / "brake.npz").stat().st_mtime_ns
     train_imitation(run, resume=True, progress=False)
     assert kept.stat().st_mtime_ns == before  # not collected again
+    # the policy was trained again, so its brake was too, on new rollouts of it
+    assert (run / "brake.npz").stat().st_mtime_ns != brake_before
     assert (run / "data" / "iter_1" / "ep_0001.npz").is_file()
     assert (run / "checkpoints" / "iter_1.zip").is_file()
     assert len((run / "eval" / "curve.csv").read_text().splitlines()) == 4

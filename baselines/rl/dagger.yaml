@@ -24,6 +24,16 @@ default:
   curve_time_limit: 90.0
   randomise:
     enabled: false
+  brake_rollouts: 24              # the learned brake (trax_gym.rl.brake): 24 rollouts of the final
+                                  # policy per train world, the 25 infeasible ones included (6,000
+                                  # on buildings-train, about 7 min); 8 per world caught fewer of
+                                  # the collisions on the test split
+  brake_horizon: 1.5              # [s] states this close before a collision are "collides": the
+                                  # chair needs about 1 s to coast to a stop from 0.15 m/s; 2.5 s
+                                  # stopped more often where it would have arrived (docs/rl.md)
+  brake_threshold: 0.5            # 0.3: 6.8 % collisions, 80 % of the feasible worlds; 0.5: 7.6 %,
+                                  # 84 %; 0.7: 8.0 %, 85 % (test split, 5 seeds)
+  brake_epochs: 15
 
 # The buildings train split: every world once per iteration.
 buildings-train:

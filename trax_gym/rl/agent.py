@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from trax_gym.agents.base import Agent, Prior
+from trax_gym.agents.base import Agent, Prior, Status
 from trax_gym.extras import require
 from trax_gym.resources import data_dir
+from trax_gym.rl.brake import Brake, load_brake
 from trax_gym.rl.envs import to_chair_action
 from trax_gym.rl.numpy_policy import (
     NUMPY_FILE,
@@ -103,6 +104,19 @@ def load_actor(folder: str) -> tuple[NumpyPolicy | _TorchActor, dict[str, Any]]:
     return _TorchActor(model), card
 
 
+def load_brake_cached(folder: str) -> Brake | None:
+    """A fresh :class:`~trax_gym.rl.brake.Brake` of the folder (its network read once per
+    process), or None where the folder has no ``brake.npz``."""
+    loaded = _brake_network(folder)
+    return None if loaded is None else Brake(*loaded)
+
+
+@cache
+def _brake_network(folder: str) -> tuple[NumpyPolicy, float] | None:
+    brake = load_brake(folder, read_policy_card(folder))
+    return None if brake is None else (brake.classifier, brake.threshold)
+
+
 def export_policy(folder: str | Path) -> Path:
     """Write ``policy.npz`` beside ``model.zip`` (needs the ``rl`` extra to read the model)."""
     folder = Path(folder)
@@ -111,7 +125,9 @@ def export_policy(folder: str | Path) -> Path:
 
 
 class PolicyAgent(Agent):
-    """A trained policy driving by the learning observation; deterministic actions."""
+    """A trained policy driving by the learning observation; deterministic actions. Where the
+    folder has a learned brake (``brake.npz``, :mod:`trax_gym.rl.brake`), the agent stops when
+    the brake says a collision is near and calls for help once the chair stands."""
 
     def __init__(self, prior: Prior, folder: str | Path, name: str = "policy"):
         super().__init__(prior)
@@ -121,23 +137,45 @@ class PolicyAgent(Agent):
         self.low = np.asarray(self.card["action_low"], dtype=np.float64)
         self.high = np.asarray(self.card["action_high"], dtype=np.float64)
         self.features = LearningObservation(prior, self.low, self.high, self.card["observation"])
+        self.brake = load_brake_cached(self.folder)
 
     def reset(self) -> None:
         super().reset()
         self.features.reset()
+        if self.brake is not None:
+            self.brake.reset()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         x = self.features(observation)
         action = self.actor.predict(x)
         command = to_chair_action(action, self.low, self.high)
+        if self.brake is not None and self.brake.update(x, float(observation["velocity"][0])):
+            command = np.array([0.0, command[1]])
+            if self.brake.calling:
+                self.status = Status.STOPPED
         self.features.record(command)
         return command.astype(np.float32)
+
+    def overridden(self, command) -> None:
+        """The chair was sent ``command`` instead of this period's action (a shield stepped
+        in): the observation's command history holds what was really sent, as in training."""
+        self.features.replace_last(command)
+
+    def stats(self) -> dict[str, int]:
+        """With a brake: ``braked`` (1 if the brake stopped the chair this episode, else 0)."""
+        return {} if self.brake is None else {"braked": int(self.brake.braking)}
 
     def parameters(self) -> dict[str, Any]:
         card = self.card
         keep = ("algo", "observation", "action_low", "action_high", "target", "timesteps")
         runs_on = "numpy" if isinstance(self.actor, NumpyPolicy) else "torch"
-        return {"folder": self.folder, "actor": runs_on, **{k: card[k] for k in keep if k in card}}
+        brake = None if self.brake is None else {"threshold": self.brake.threshold}
+        return {
+            "folder": self.folder,
+            "actor": runs_on,
+            "brake": brake,
+            **{k: card[k] for k in keep if k in card},
+        }
 
 
 def shipped_policies() -> dict[str, Callable[[Prior], PolicyAgent]]:

@@ -50,6 +50,7 @@ import numpy as np
 import yaml
 
 from trax_gym.config import ConfigError, from_mapping, to_mapping
+from trax_gym.rl.brake import BRAKE_FILE
 from trax_gym.rl.randomise import Randomisation
 from trax_gym.rl.targets import BUILDINGS_TEST, BUILDINGS_TRAIN, expand
 
@@ -102,6 +103,17 @@ class ImitationConfig:
     split), each driven once after every iteration, deterministic, without randomisation."""
     curve_time_limit: float = 90.0
     torch_threads: int = 2
+    brake_rollouts: int = 0
+    """Rollouts of the final policy per training world for its learned brake
+    (:mod:`trax_gym.rl.brake`); 0: no brake."""
+    brake_horizon: float = 1.5
+    """[s] a state is labelled "collides" when its rollout collides within this time."""
+    brake_threshold: float = 0.5
+    """The brake stops the chair once its probability of a collision exceeds this."""
+    brake_epochs: int = 15
+    brake_scenarios: tuple[str, ...] = ()
+    """The brake's rollout worlds (default: the target's, and for buildings-train also the train
+    split's infeasible worlds: the brake must learn where the policy cannot get through)."""
 
     def __post_init__(self) -> None:
         if not self.target:
@@ -110,7 +122,24 @@ class ImitationConfig:
             raise ConfigError(
                 "the test split is for evaluation only", field="target", value=list(self.target)
             )
-        for name in ("iterations", "epochs", "batch_size", "workers", "torch_threads"):
+        if not isinstance(self.brake_rollouts, int) or self.brake_rollouts < 0:
+            raise ConfigError(
+                "must be 0 (no brake) or more", field="brake_rollouts", value=self.brake_rollouts
+            )
+        if not 0.0 < self.brake_threshold < 1.0:
+            raise ConfigError(
+                "must lie in (0, 1)", field="brake_threshold", value=self.brake_threshold
+            )
+        if not (isinstance(self.brake_horizon, (int, float)) and self.brake_horizon > 0):
+            raise ConfigError("must be > 0", field="brake_horizon", value=self.brake_horizon)
+        for name in (
+            "iterations",
+            "epochs",
+            "batch_size",
+            "workers",
+            "torch_threads",
+            "brake_epochs",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int) or value < (0 if name == "iterations" else 1):
                 raise ConfigError("must be a positive integer", field=name, value=value)
@@ -135,6 +164,17 @@ class ImitationConfig:
 
     def scenarios(self) -> list[str]:
         return expand(self.target)
+
+    def brake_worlds(self) -> list[str]:
+        if self.brake_scenarios:
+            return expand(self.brake_scenarios)
+        worlds = self.scenarios()
+        if BUILDINGS_TRAIN in self.target:
+            from trax_gym.rl.targets import buildings_split
+
+            extra = buildings_split("train", feasible_only=False)
+            worlds += [w for w in extra if w not in worlds]
+        return worlds
 
     def curve(self) -> list[str]:
         if self.curve_scenarios:
@@ -327,7 +367,10 @@ def episode_seed(seed: int, iteration: int, index: int) -> int:
 def _call(job: tuple) -> tuple:
     """(the result, the job) of a job (function name, args, kwargs, tag)."""
     name, args, kwargs = job[:3]
-    work: Any = {"collect": collect_episode, "drive": drive_policy}[name]
+    from trax_gym.rl.brake import rollout_episode
+
+    works = {"collect": collect_episode, "drive": drive_policy, "rollout": rollout_episode}
+    work: Any = works[name]
     return work(*args, **kwargs), job
 
 
@@ -493,7 +536,7 @@ def train_imitation(
             raise ValueError("a new run needs a configuration")
         from trax_gym.rl.envs import check_scenarios
 
-        check_scenarios([*config.scenarios(), *config.curve()])
+        check_scenarios([*config.scenarios(), *config.curve(), *config.brake_worlds()])
         record = start_run(run_dir, to_mapping(config), command, algo="dagger", iterations_done=-1)
     torch.set_num_threads(config.torch_threads)
     worlds = config.scenarios()
@@ -513,6 +556,10 @@ def train_imitation(
         model = PPO.load(str(checkpoints / f"iter_{done}.zip"), device="cpu")
     else:
         model = make_model(config)
+    if done < config.iterations:  # the policy changes: a brake of the old one is stale
+        (run_dir / BRAKE_FILE).unlink(missing_ok=True)
+        for stale in sorted((data_dir / "brake").glob("ep_*.npz")):
+            stale.unlink()
     started = time.perf_counter()
     try:
         for k in range(done + 1, config.iterations + 1):
@@ -557,7 +604,16 @@ def train_imitation(
     model.save(str(tmp))
     os.replace(tmp, run_dir / MODEL_FILE)
     x, _, episodes = _load_records(data_dir)
-    record.update(finished=True, records=len(x), timesteps=int(sum(e["steps"] for e in episodes)))
+    record.update(records=len(x), timesteps=int(sum(e["steps"] for e in episodes)))
+    export_numpy_policy(model).save(run_dir / NUMPY_FILE)
+    if config.brake_rollouts and not (run_dir / BRAKE_FILE).is_file():
+        from trax_gym.rl.brake import train_brake
+
+        _write_yaml(run_file, record)
+        started = time.perf_counter()
+        record["brake"] = train_brake(run_dir, config, run_dir / NUMPY_FILE, progress)
+        record = _timed(record, started)
+    record["finished"] = True
     _write_yaml(run_file, record)
     card = {
         "algo": "dagger",
@@ -574,8 +630,9 @@ def train_imitation(
         "versions": record.get("versions"),
         "config": to_mapping(config),
     }
+    if (run_dir / BRAKE_FILE).is_file() and "brake" in record:
+        card["brake"] = record["brake"]
     _write_yaml(run_dir / POLICY_FILE, card)
-    export_numpy_policy(model).save(run_dir / NUMPY_FILE)
     return run_dir
 
 

@@ -64,7 +64,8 @@ class NumpyPolicy:
     activations: tuple[str, ...]
     """Activation after each layer (``Identity`` after the last)."""
     output: str
-    """``clip`` (PPO: clip to the box) or ``tanh`` (SAC: squash, then unscale to the box)."""
+    """``clip`` (PPO: clip to the box), ``tanh`` (SAC: squash, then unscale to the box) or
+    ``sigmoid`` (a classifier's probability, :mod:`trax_gym.rl.brake`; the box is [0, 1])."""
     low: np.ndarray
     high: np.ndarray
     """The model's action box (float32)."""
@@ -80,6 +81,9 @@ class NumpyPolicy:
     def predict(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic action for one observation (or a batch on the leading axis)."""
         x = self.network(observation)
+        if self.output == "sigmoid":
+            half = np.float32(0.5)  # the logistic function, without exp's overflow
+            return (half + half * np.tanh(half * x)).astype(np.float32)
         if self.output == "tanh":
             x = self.low + np.float32(0.5) * (np.tanh(x) + np.float32(1.0)) * (self.high - self.low)
         return np.clip(x, self.low, self.high).astype(np.float32)
@@ -117,8 +121,8 @@ def load_numpy_policy(path: str | Path) -> NumpyPolicy:
         raise PolicyExportError(f"{path}: not a readable numpy policy ({exc})") from None
     if meta.get("format") != FORMAT or meta.get("version") != VERSION:
         raise PolicyExportError(f"{path}: format {meta.get('format')!r} {meta.get('version')!r}")
-    if meta.get("output") not in ("clip", "tanh"):
-        raise PolicyExportError(f"{path}: field 'output' must be clip or tanh")
+    if meta.get("output") not in ("clip", "tanh", "sigmoid"):
+        raise PolicyExportError(f"{path}: field 'output' must be clip, tanh or sigmoid")
     bad = [a for a in meta["activations"] if a not in _ACTIVATIONS]
     if bad:
         raise PolicyExportError(f"{path}: unknown activation(s) {bad}")

@@ -136,6 +136,10 @@ class LearningObservation:
             self._commands[:2] = self._scaled(self.last_command)
         self.last_command = np.asarray(command, dtype=np.float64)
 
+    def replace_last(self, command) -> None:
+        """The chair got ``command`` (u1, u2), not the one last recorded (a shield replaced it)."""
+        self.last_command = np.asarray(command, dtype=np.float64)
+
     def __call__(self, obs: dict[str, np.ndarray]) -> np.ndarray:
         x, y, th = (float(v) for v in obs["pose"])
         path = self.path

@@ -11,7 +11,7 @@ target:
 - buildings-train
 timesteps: 540344
 records: 540344
-wall_seconds: 2130.7
+wall_seconds: 2692.2
 machine: x86_64, 2 CPUs, Linux
 command: trax-gym train --algo dagger --scenario buildings-train --seed 0
 versions:
@@ -105,3 +105,17 @@ config:
   curve_scenarios: []
   curve_time_limit: 90.0
   torch_threads: 2
+  brake_rollouts: 24
+  brake_horizon: 1.5
+  brake_threshold: 0.5
+  brake_epochs: 15
+  brake_scenarios: []
+brake:
+  threshold: 0.5
+  horizon: 1.5
+  rollouts: 6000
+  collided: 1166
+  records: 3762124
+  positives: 17490
+  loss: 0.002977
+  wall_seconds: 561.3
