@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from trax_gym.config import check, check_finite
+from trax_gym.maps.grid_map import grid_coords
 
 if TYPE_CHECKING:
     from trax_gym.agents.base import Prior
@@ -138,9 +139,8 @@ def _field_at(field, resolution, ox, oy, cos_m, sin_m, x, y, out):
     """Bilinear value of a cell-centred field at world (x, y) and its world gradient: out =
     (value, ∂/∂x, ∂/∂y). False (out untouched) outside the map's cell centres."""
     rows, cols = field.shape
-    dx, dy = x - ox, y - oy
-    u = (cos_m * dx + sin_m * dy) / resolution - 0.5
-    v = (-sin_m * dx + cos_m * dy) / resolution - 0.5
+    gx, gy = grid_coords(resolution, ox, oy, cos_m, sin_m, x, y)
+    u, v = gx - 0.5, gy - 0.5  # from the cell centres
     i, j = math.floor(u), math.floor(v)
     if i < 0 or j < 0 or i + 1 >= cols or j + 1 >= rows:
         return False

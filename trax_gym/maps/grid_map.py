@@ -27,15 +27,23 @@ MAX_MAP_CELLS = 4096 * 4096
 the project's references (2.5 million cells)."""
 
 
+@njit(cache=True, inline="always")
+def grid_coords(resolution, ox, oy, cos_m, sin_m, x, y):
+    """World point (x, y) in the grid's frame, in cells: (gx, gy), the column and the row as
+    real numbers (cell (r, c) spans [c, c + 1) × [r, r + 1)). The one world-to-cell transform of
+    the compiled code (the map's queries, the simulator's clearance, the agents' rollouts)."""
+    dx, dy = x - ox, y - oy
+    return (cos_m * dx + sin_m * dy) / resolution, (-sin_m * dx + cos_m * dy) / resolution
+
+
 @njit(cache=True)
 def _field_min(field, resolution, ox, oy, cos_yaw, sin_yaw, points, outside):
     """Least value of a cell field [rows, cols] at world points [k, 2] (``outside`` off the map)."""
     rows, cols = field.shape
     best = np.inf
     for k in range(points.shape[0]):
-        dx, dy = points[k, 0] - ox, points[k, 1] - oy
-        col = int(np.floor((cos_yaw * dx + sin_yaw * dy) / resolution))
-        row = int(np.floor((-sin_yaw * dx + cos_yaw * dy) / resolution))
+        gx, gy = grid_coords(resolution, ox, oy, cos_yaw, sin_yaw, points[k, 0], points[k, 1])
+        col, row = int(np.floor(gx)), int(np.floor(gy))
         value = field[row, col] if 0 <= row < rows and 0 <= col < cols else outside
         best = min(best, value)
     return best

@@ -23,16 +23,9 @@ import math
 import numpy as np
 from numba import njit
 
+from trax_gym.maps.grid_map import grid_coords
 from trax_gym.maps.path import segment_frame_core, switch_segment_core
 from trax_gym.models.kinematics import arc_core, wrap_core
-
-
-@njit(cache=True, inline="always")
-def grid_coords(resolution, ox, oy, cos_m, sin_m, x, y):
-    """World point (x, y) in the grid's frame, in cells: (gx, gy), the column and the row as
-    real numbers (cell (r, c) spans [c, c + 1) × [r, r + 1))."""
-    dx, dy = x - ox, y - oy
-    return (cos_m * dx + sin_m * dy) / resolution, (-sin_m * dx + cos_m * dy) / resolution
 
 
 @njit(cache=True, inline="always")

@@ -11,6 +11,8 @@ import math
 
 from numba import njit
 
+from trax_gym.maps.grid_map import grid_coords
+
 
 @njit(cache=True)
 def footprint_field_min(field, resolution, ox, oy, cos_yaw, sin_yaw, body, x, y, th, outside):
@@ -21,10 +23,9 @@ def footprint_field_min(field, resolution, ox, oy, cos_yaw, sin_yaw, body, x, y,
     best = math.inf
     for k in range(body.shape[0]):
         bx, by = body[k, 0], body[k, 1]
-        dx = x + c * bx - s * by - ox
-        dy = y + s * bx + c * by - oy
-        col = math.floor((cos_yaw * dx + sin_yaw * dy) / resolution)
-        row = math.floor((-sin_yaw * dx + cos_yaw * dy) / resolution)
+        px, py = x + c * bx - s * by, y + s * bx + c * by
+        gx, gy = grid_coords(resolution, ox, oy, cos_yaw, sin_yaw, px, py)
+        col, row = math.floor(gx), math.floor(gy)
         value = field[row, col] if 0 <= row < rows and 0 <= col < cols else outside
         best = min(best, value)
     return best

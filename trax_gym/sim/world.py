@@ -39,7 +39,7 @@ from numba import njit
 from pymunk._chipmunk_cffi import lib
 
 from trax_gym.config import check, check_finite
-from trax_gym.maps.grid_map import GridMap
+from trax_gym.maps.grid_map import GridMap, grid_coords
 
 CHAIR_MASS = 150.0
 """Chair with its computer and laser [kg]; assumed (a Trax weighs about 120 kg)."""
@@ -166,9 +166,8 @@ def footprint_clearance_kernel(
         bx, by = outline[k, 0], outline[k, 1]
         px[k] = x + c * bx - s * by
         py[k] = y + s * bx + c * by
-        dx, dy = px[k] - ox, py[k] - oy
-        col = math.floor((cos_yaw * dx + sin_yaw * dy) / resolution)
-        row = math.floor((-sin_yaw * dx + cos_yaw * dy) / resolution)
+        gx, gy = grid_coords(resolution, ox, oy, cos_yaw, sin_yaw, px[k], py[k])
+        col, row = math.floor(gx), math.floor(gy)
         best = min(best, field[row, col] - slack if 0 <= row < rows and 0 <= col < cols else 0.0)
     # Obstacles: an element farther from the body's origin than best + r_max cannot be nearer
     # than best to any outline point (all lie within r_max of the origin); skip it.
