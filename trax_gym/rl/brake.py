@@ -44,40 +44,22 @@ def rollout_episode(
 ) -> dict[str, Any]:
     """The numpy policy at ``student`` driving ``scenario`` alone from reset ``seed`` (with the
     run's randomisation): the learning observations before each step and how it ended."""
-    from trax_gym.rl.envs import make_learning_env
-    from trax_gym.rl.imitation import _student
+    from trax_gym.rl.imitation import rollout_policy
 
-    env = make_learning_env(
+    observations, outcome = rollout_policy(
         scenario,
-        action_low=tuple(settings["action_low"]),
-        action_high=tuple(settings["action_high"]),
-        observation=settings["observation"],
+        seed,
+        settings,
+        student,
+        time_limit=settings["time_limit"],
         randomise=settings["randomise"],
     )
-    policy = _student(student)
-    trax: Any = env.unwrapped
-    xs, outcome = [], "timeout"
-    try:
-        x, info = env.reset(seed=int(seed))
-        for _ in range(round(settings["time_limit"] / float(trax.dt))):
-            xs.append(x)
-            x, _, terminated, truncated, info = env.step(policy.predict(x))
-            if info["is_success"]:
-                outcome = "success"
-                break
-            if info["collision"]:
-                outcome = "collision"
-                break
-            if terminated or truncated:
-                break
-    finally:
-        env.close()
     return {
         "scenario": scenario,
         "seed": int(seed),
-        "observations": np.asarray(xs, dtype=np.float32),
+        "observations": observations,
         "outcome": outcome,
-        "steps": len(xs),
+        "steps": len(observations),
     }
 
 
@@ -107,6 +89,8 @@ def fit_brake(
     ``net_arch`` over the observations, trained by Adam on the labels (needs torch)."""
     import torch
 
+    from trax_gym.rl.imitation import minibatch_descent
+
     torch.manual_seed(seed)
     sizes = [observations.shape[1], *net_arch, 1]
     layers: list[Any] = []
@@ -115,26 +99,18 @@ def fit_brake(
         if i < len(sizes) - 2:
             layers.append(torch.nn.ReLU())
     net = torch.nn.Sequential(*layers)
-    optimiser = torch.optim.Adam(net.parameters(), lr=learning_rate)
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
     loss_fn = torch.nn.BCEWithLogitsLoss()
     x_all = torch.as_tensor(observations, dtype=torch.float32)
     y_all = torch.as_tensor(labels, dtype=torch.float32)
-    generator = torch.Generator().manual_seed(seed)
-    mean_loss = 0.0
-    for _ in range(epochs):
-        order = torch.randperm(len(x_all), generator=generator)
-        total, batches = 0.0, 0
-        for start in range(0, len(order), batch_size):
-            idx = order[start : start + batch_size]
-            loss = loss_fn(net(x_all[idx]).squeeze(1), y_all[idx])
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            total += float(loss.detach())
-            batches += 1
-        schedule.step()
-        mean_loss = total / max(batches, 1)
+    mean_loss = minibatch_descent(
+        net.parameters(),
+        lambda idx: loss_fn(net(x_all[idx]).squeeze(1), y_all[idx]),
+        len(x_all),
+        epochs=epochs,
+        batch_size=batch_size,
+        learning_rate=learning_rate,
+        seed=seed,
+    )
     linear = [m for m in net if isinstance(m, torch.nn.Linear)]
     weights = tuple(m.weight.detach().numpy().astype(np.float32) for m in linear)
     biases = tuple(m.bias.detach().numpy().astype(np.float32) for m in linear)

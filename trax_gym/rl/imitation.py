@@ -330,30 +330,53 @@ def collect_episode(
 def drive_policy(scenario: str, seed: int, settings: dict[str, Any], student: str) -> str:
     """The outcome of the numpy policy at ``student`` driving ``scenario`` alone, deterministic
     and without randomisation (a learning-curve episode)."""
+    _, outcome = rollout_policy(
+        scenario, seed, settings, student, time_limit=settings["curve_time_limit"], randomise=None
+    )
+    return outcome
+
+
+def rollout_policy(
+    scenario: str,
+    seed: int,
+    settings: dict[str, Any],
+    student: str,
+    *,
+    time_limit: float,
+    randomise: dict[str, Any] | None,
+) -> tuple[np.ndarray, str]:
+    """(the learning observations before each step [n, size] float32, the outcome) of the numpy
+    policy at ``student`` driving ``scenario`` alone from reset ``seed``, for ``time_limit``
+    simulated seconds, with the chair drawn by ``randomise`` (a Randomisation mapping) or not."""
     from trax_gym.rl.envs import make_learning_env
 
     env = make_learning_env(
         scenario,
-        action_low=settings["action_low"],
-        action_high=settings["action_high"],
+        action_low=tuple(settings["action_low"]),
+        action_high=tuple(settings["action_high"]),
         observation=settings["observation"],
+        randomise=randomise,
     )
     policy = _student(student)
     trax: Any = env.unwrapped
+    xs, outcome = [], "timeout"
     try:
         x, info = env.reset(seed=int(seed))
-        steps = round(settings["curve_time_limit"] / float(trax.dt))
-        for _ in range(steps):
+        for _ in range(round(time_limit / float(trax.dt))):
+            xs.append(x)
             x, _, terminated, truncated, info = env.step(policy.predict(x))
             if info["is_success"]:
-                return "success"
+                outcome = "success"
+                break
             if info["collision"]:
-                return "collision"
+                outcome = "collision"
+                break
             if terminated or truncated:
                 break
     finally:
         env.close()
-    return "timeout"
+    size = int(np.prod(env.observation_space.shape or (0,)))
+    return np.asarray(xs, dtype=np.float32).reshape(-1, size), outcome
 
 
 def episode_seed(seed: int, iteration: int, index: int) -> int:
@@ -435,30 +458,52 @@ def fit(model, observations: np.ndarray, labels: np.ndarray, config: ImitationCo
     policy.set_training_mode(True)
     # the actor's layers (the flat observation's extractor has no parameters)
     params = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
-    optimiser = torch.optim.Adam(params, lr=config.learning_rate)
     x_all = torch.as_tensor(observations, dtype=torch.float32)
     y_all = torch.as_tensor(labels, dtype=torch.float32)
-    n = len(x_all)
+
+    def batch_loss(idx):
+        features = policy.extract_features(x_all[idx], policy.pi_features_extractor)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        return torch.mean((mean - y_all[idx]) ** 2)
+
+    loss = minibatch_descent(
+        params,
+        batch_loss,
+        len(x_all),
+        epochs=config.epochs,
+        batch_size=config.batch_size,
+        learning_rate=config.learning_rate,
+        seed=seed,
+    )
+    policy.set_training_mode(False)
+    return loss
+
+
+def minibatch_descent(
+    parameters, batch_loss, n: int, *, epochs: int, batch_size: int, learning_rate: float, seed: int
+) -> float:
+    """Adam on ``parameters`` with its rate cosine-annealed over ``epochs`` passes through ``n``
+    records in shuffled mini-batches (the order drawn from ``seed``); ``batch_loss(idx)`` is the
+    loss of the records ``idx``. Returns the last epoch's mean loss."""
+    import torch
+
+    optimiser = torch.optim.Adam(parameters, lr=learning_rate)
     generator = torch.Generator().manual_seed(seed)
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, config.epochs)
-    loss_sum = 0.0
-    for _ in range(config.epochs):
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimiser, epochs)
+    mean = 0.0
+    for _ in range(epochs):
         order = torch.randperm(n, generator=generator)
-        loss_sum, batches = 0.0, 0
-        for start in range(0, n, config.batch_size):
-            idx = order[start : start + config.batch_size]
-            features = policy.extract_features(x_all[idx], policy.pi_features_extractor)
-            mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
-            loss = torch.mean((mean - y_all[idx]) ** 2)
+        total, batches = 0.0, 0
+        for start in range(0, n, batch_size):
+            loss = batch_loss(order[start : start + batch_size])
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-            loss_sum += float(loss.detach())
+            total += float(loss.detach())
             batches += 1
         schedule.step()
-        loss_sum /= max(batches, 1)
-    policy.set_training_mode(False)
-    return loss_sum
+        mean = total / max(batches, 1)
+    return mean
 
 
 def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
