@@ -292,3 +292,31 @@ def test_an_agent_that_models_its_commands_is_told_what_was_sent_instead():
     changed = [a for a in sent if not np.allclose(a, [0.2, 0.0])]
     assert changed and len(inner.told) == len(changed)
     np.testing.assert_allclose(np.array(inner.told), np.array(changed), atol=1e-6)
+
+
+def test_standing_the_check_starts_from_the_wheels_the_commands_turned():
+    """At rest the encoders' curvature is noise (±3.6 1/m on DoubleSharpRight, a full lock of
+    the wrong sign): the shield must take the angle its sent commands brought the wheels to.
+    After full right lock held past the delay and the slew, that is the right lock; moving, the
+    measured curvature is trusted again."""
+    prior, shield = _corridor_shield(localize=False)
+    steering = prior.profile.steering
+    right = float(steering.u2_right_sat)
+    lock = float(steering.angle(right, 0.15))
+    for _ in range(30):
+        phi = shield._steering_angle(0.0, 3.571)
+        shield._send(np.array([0.15, right]))
+    assert math.isclose(phi, lock, abs_tol=1e-6) and lock < -0.5
+    moving = shield._steering_angle(0.3, 0.5)
+    assert math.isclose(moving, math.atan(0.5 * prior.profile.geometry.wheelbase))
+
+
+def test_the_thesis_episode_that_turned_into_the_wall_from_rest_no_longer_does():
+    """DoubleSharpRight, dagger+shield, index 0: standing at a wall with the wheels at full
+    right lock, the shield read a left turn from the encoders' curvature, passed a start, and
+    the chair's right side swung into the wall (10 of 20 runs)."""
+    from trax_gym.benchmark.episodes import run_episode
+
+    record = run_episode("DoubleSharpRight", "dagger+shield", 0)
+    assert record.outcome != "collision"
+    assert record.agent_stats["passed"] > 100

@@ -92,6 +92,9 @@ class ShieldParams:
     """Alternative u2 values, spread over the steering range, tried per speed level."""
     speed_fractions: tuple[float, ...] = (1.0, 0.75, 0.5, 0.25)
     """Fractions of the proposed u1 tried for the replacement (0 is the stop, always tried)."""
+    trust_curvature_above: float = 0.05
+    """[m/s] below this measured speed the check starts from the steering angle the sent
+    commands predict, not from the measured curvature (noise at rest)."""
     localize: bool = True
     """Check from the map-localised pose (the module docstring); False: from the odometry pose."""
     call_for_help_after: float = 10.0
@@ -147,6 +150,9 @@ class Shield(Agent):
         super().reset()
         self.inner.reset()
         self._sent: list[float] = [0.0] * self._delay_periods  # u2 still in the pipeline
+        # (u1, u2) sent, newest last, one more than the longest delay: what moved the wheels
+        self._history: list[tuple[float, float]] = [(0.0, 0.0)] * (self._delay_periods + 1)
+        self._wheels = 0.0  # the steering angle the sent commands have brought about [rad]
         self._memory: list[np.ndarray] = []
         self._unmapped = np.zeros((0, 2))  # remembered returns the map does not explain
         self._standing = 0
@@ -174,7 +180,7 @@ class Shield(Agent):
             return self._send(proposed)
         pose = self._pose(observation)
         v, kappa = (float(x) for x in observation["velocity"])
-        phi = math.atan(kappa * self._wheelbase)
+        phi = self._steering_angle(v, kappa)
         points = laser_returns(
             self._profile, pose, observation["laser"], self.params.neighbour_tolerance
         )
@@ -320,9 +326,36 @@ class Shield(Agent):
         )
         return ok
 
+    def _steering_angle(self, v: float, kappa: float) -> float:
+        """The steering angle φ [rad] the check starts from. Moving, the measured curvature's
+        (κ = tan φ / L). Standing or creeping, the encoders' curvature is noise (it read ±3.6
+        1/m at rest on DoubleSharpRight, a full lock's sign wrong, and the chair turned into the
+        wall): the angle the commands sent have brought the wheels to, through the delay and
+        the slew, as the check predicts them."""
+        prof, p = self._profile, self.params
+        d_l, d_r = (int(d) for d in self._side_delays)
+        n = len(self._history)
+        # the last period's command acting on each side: the one sent a delay before it
+        u1_l, u2_l = self._history[n - 1 - d_l]
+        u1_r, u2_r = self._history[n - 1 - d_r]
+        t_l = float(prof.steering.angle(u2_l, max(u1_l, 1e-3)))
+        t_r = float(prof.steering.angle(u2_r, max(u1_r, 1e-3)))
+        ph = self._wheels
+        step_l, step_r = self._side_slews[0] * self._dt, self._side_slews[1] * self._dt
+        for _ in range(p.substeps):  # the kernel's rule: a movement on the left, or on the right
+            if t_l != ph and max(ph, t_l) > -min(ph, t_l):
+                ph += min(max(t_l - ph, -step_l), step_l)
+            elif t_r != ph and max(ph, t_r) <= -min(ph, t_r):
+                ph += min(max(t_r - ph, -step_r), step_r)
+        if abs(v) >= p.trust_curvature_above:
+            ph = math.atan(kappa * self._wheelbase)
+        self._wheels = ph
+        return ph
+
     def _send(self, action: np.ndarray) -> np.ndarray:
         if self._delay_periods:
             self._sent = [*self._sent[1:], float(action[1])]
+        self._history = [*self._history[1:], (float(action[0]), float(action[1]))]
         return np.asarray(action, dtype=np.float32)
 
 
