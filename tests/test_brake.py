@@ -135,3 +135,16 @@ def test_a_policy_behind_a_shield_remembers_the_command_really_sent():
     agent.overridden(sent)
     np.testing.assert_array_equal(agent.features.last_command, sent)
     env.close()
+
+
+def test_the_brake_learns_on_the_infeasible_train_worlds_too():
+    """DAgger's buildings-train target is the feasible train worlds only (the planner's labels
+    end where it stops); the brake must also see where the policy cannot get through."""
+    from trax_gym.rl.imitation import resolve_config
+    from trax_gym.rl.targets import buildings_split
+
+    worlds = resolve_config(["buildings-train"]).brake_worlds()
+    feasible = set(buildings_split("train"))
+    everything = buildings_split("train", feasible_only=False)
+    assert sorted(worlds) == sorted(everything) and len(everything) > len(feasible)
+    assert resolve_config(["LTurn"]).brake_worlds() == ["LTurn"]
