@@ -14,7 +14,9 @@ The prediction is the nominal profile's controller, made pessimistic where the r
   shield remembers what it sent), then the angle moves towards φ(u2) from (4.6) at the slew rate;
   with a delay and slew per side (``steering.sides``, as ``identify`` writes them) a movement on
   the left waits the left delay and slews at the left rate, one on the right the right ones (the
-  controller model's rule, :mod:`trax_gym.models.controller`);
+  controller model's rule, :mod:`trax_gym.models.controller`); the angle it starts from is the
+  measured curvature's when moving, and below ``trust_curvature_above`` the one the sent
+  commands have brought the wheels to (the encoders' curvature is noise at rest);
 - speed: towards the steady speed (4.2) times the largest drive-to-drive factor, with no slow-down
   in turns; accelerating with the shortest time constant (or the steepest ramp below
   ``linear_below_u1``), braking with the longest (the chair coasts longest);
