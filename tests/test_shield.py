@@ -127,7 +127,8 @@ def test_the_steering_pipeline_is_per_side_where_the_profile_says():
         p = Prior(grid, prior.path, profile)
         shield = Shield(StraightAhead(p), p, ShieldParams(footprint_scale=1.0))
         assert len(shield._sent) == round(right_delay / 0.1)  # the longer side's delay
-        shield._sent = [float(profile.steering.u2_right_sat)] * len(shield._sent)
+        right = float(profile.steering.u2_right_sat)  # full right lock sent all along
+        shield._history = [(0.15, right)] * len(shield._history)
         for gap in np.arange(-0.1, 0.5, 0.01):
             occ = np.zeros_like(shield._occ)
             row = math.floor((start[1] - 0.5 * geometry.width - gap) / grid.resolution)

@@ -55,6 +55,7 @@ from numba import njit
 from trax_gym.agents.base import Agent, Prior, Status, laser_returns
 from trax_gym.config import check
 from trax_gym.localization import MapLocalizer
+from trax_gym.models.controller import wheel_step
 from trax_gym.models.kinematics import arc_core
 from trax_gym.planner.planner import footprint_checkpoints
 from trax_gym.planner.rollout import cell_value, mark_obstacles
@@ -151,14 +152,12 @@ class Shield(Agent):
     def reset(self) -> None:
         super().reset()
         self.inner.reset()
-        self._sent: list[float] = [0.0] * self._delay_periods  # u2 still in the pipeline
         # (u1, u2) sent, newest last, one more than the longest delay: what moved the wheels
         self._history: list[tuple[float, float]] = [(0.0, 0.0)] * (self._delay_periods + 1)
         self._wheels = 0.0  # the steering angle the sent commands have brought about [rad]
         self._memory: list[np.ndarray] = []
         self._unmapped = np.zeros((0, 2))  # remembered returns the map does not explain
         self._standing = 0
-        self._localizing = False
         self.pose: np.ndarray | None = None
         """The pose the last check started from (x, y, θ) [m, m, rad]."""
         self.passed = self.replaced = self.stopped = 0
@@ -220,9 +219,8 @@ class Shield(Agent):
         if self.localizer is None:
             pose = np.asarray(observation["pose"], dtype=np.float64)
         else:
-            if not self._localizing:
+            if self.pose is None:  # the drive's first period
                 self.localizer.reset(self.prior, observation["pose"])
-                self._localizing = True
             pose = self.localizer.update(observation)
         self.pose = pose
         return pose
@@ -344,19 +342,19 @@ class Shield(Agent):
         t_r = float(prof.steering.angle(u2_r, max(u1_r, 1e-3)))
         ph = self._wheels
         step_l, step_r = self._side_slews[0] * self._dt, self._side_slews[1] * self._dt
-        for _ in range(p.substeps):  # the kernel's rule: a movement on the left, or on the right
-            if t_l != ph and max(ph, t_l) > -min(ph, t_l):
-                ph += min(max(t_l - ph, -step_l), step_l)
-            elif t_r != ph and max(ph, t_r) <= -min(ph, t_r):
-                ph += min(max(t_r - ph, -step_r), step_r)
+        for _ in range(p.substeps):  # as the check steps them
+            ph = float(wheel_step(ph, t_l, t_r, step_l, step_r))
         if abs(v) >= p.trust_curvature_above:
             ph = math.atan(kappa * self._wheelbase)
         self._wheels = ph
         return ph
 
+    @property
+    def _sent(self) -> list[float]:
+        """The u2 of the commands still in the steering pipeline, oldest first."""
+        return [u2 for _, u2 in self._history[len(self._history) - self._delay_periods :]]
+
     def _send(self, action: np.ndarray) -> np.ndarray:
-        if self._delay_periods:
-            self._sent = [*self._sent[1:], float(action[1])]
         self._history = [*self._history[1:], (float(action[0]), float(action[1]))]
         return np.asarray(action, dtype=np.float32)
 
@@ -430,10 +428,7 @@ def stop_clear(
             # the command acting now on each side: still in the pipeline, or the candidate's
             t_l = phi_pipe[n_pipe - d_l + period] if period < d_l else phi_hold[c]
             t_r = phi_pipe[n_pipe - d_r + period] if period < d_r else phi_hold[c]
-            if t_l != ph and max(ph, t_l) > -min(ph, t_l):  # a movement on the left
-                ph += min(max(t_l - ph, -step_l), step_l)
-            elif t_r != ph and max(ph, t_r) <= -min(ph, t_r):  # on the right
-                ph += min(max(t_r - ph, -step_r), step_r)
+            ph = wheel_step(ph, t_l, t_r, step_l, step_r)
             s = v * dt  # the exact arc (2.15)
             x, y, th = arc_core(x, y, th, s, s * math.tan(ph) / wheelbase)
             clear = not _footprint_hits(occ, res, ox, oy, cm, sm, body, x, y, th)

@@ -138,6 +138,20 @@ def side_of(phi: float, target: float) -> int:
     return 1 if max(phi, target) > -min(phi, target) else -1
 
 
+@njit(cache=True, inline="always")
+def wheel_step(phi, target_left, target_right, step_left, step_right):
+    """The wheels' angle [rad] after one step from φ: towards the command acting on the left
+    (``target_left``, the one sent the left delay ago) at most ``step_left`` where that is a
+    movement on the left (:func:`side_of`), else towards the right's at most ``step_right``
+    where that is one on the right; else they hold. The agents' models of the wheels (the
+    planner's, the shield's) step by this rule."""
+    if target_left != phi and max(phi, target_left) > -min(phi, target_left):
+        return phi + min(max(target_left - phi, -step_left), step_left)
+    if target_right != phi and max(phi, target_right) <= -min(phi, target_right):
+        return phi + min(max(target_right - phi, -step_right), step_right)
+    return phi
+
+
 @njit(cache=True)
 def _command_angle(u2, u1, state, steer_p):
     """φ commanded by a delayed (u1, u2) without changing the state: the tansig (4.6), or the

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from trax_gym.agents.base import STOP, Agent, Prior, Status, laser_returns
+from trax_gym.models.controller import wheel_step
 from trax_gym.planner.params import PlannerParams
 from trax_gym.planner.rollout import (
     brush_clearance,
@@ -266,14 +267,9 @@ class BaseTrajectoryPlanner(Agent):
         m = len(self._sent)
         (d_l, d_r), (s_l, s_r) = self._delays, self._slew_steps
         self._before = (self.wheels, float(self._sent[0]) if m else 0.0)
-        now = self.wheels
         t_l = float(self._sent[m - d_l]) if d_l else phi
         t_r = float(self._sent[m - d_r]) if d_r else phi
-        if t_l != now and max(now, t_l) > -min(now, t_l):
-            now += min(max(t_l - now, -s_l), s_l)
-        elif t_r != now and max(now, t_r) <= -min(now, t_r):
-            now += min(max(t_r - now, -s_r), s_r)
-        self.wheels = now
+        self.wheels = float(wheel_step(float(self.wheels), t_l, t_r, float(s_l), float(s_r)))
         if m:
             self._sent[:-1] = self._sent[1:]
             self._sent[-1] = phi
