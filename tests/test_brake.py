@@ -148,3 +148,11 @@ def test_the_brake_learns_on_the_infeasible_train_worlds_too():
     everything = buildings_split("train", feasible_only=False)
     assert sorted(worlds) == sorted(everything) and len(everything) > len(feasible)
     assert resolve_config(["LTurn"]).brake_worlds() == ["LTurn"]
+
+
+def test_a_damaged_rollout_file_is_named_with_what_to_do(tmp_path):
+    from trax_gym.rl.brake import _load_rollouts
+
+    (tmp_path / "ep_00000.npz").write_bytes(b"PK\x03\x04 cut off")
+    with pytest.raises(ValueError, match=r"ep_00000.npz: damaged rollout file .*--resume drives"):
+        _load_rollouts(tmp_path)

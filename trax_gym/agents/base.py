@@ -79,6 +79,13 @@ class Agent(abc.ABC):
         return {}
 
 
+def laser_origin(profile: VehicleProfile, pose) -> tuple[float, float]:
+    """Where the laser sits (x, y) [m] with the chassis at ``pose`` (x, y, θ), by its mount."""
+    g = profile.geometry
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return pose[0] + c * g.laser_x - s * g.laser_y, pose[1] + s * g.laser_x + c * g.laser_y
+
+
 def laser_returns(profile: VehicleProfile, pose, ranges, tolerance: float) -> np.ndarray:
     """World (odometry-frame) points [M, 2] [m] of the laser's returns seen from chassis ``pose``
     (x, y, θ), through the profile's laser mount.
@@ -95,8 +102,7 @@ def laser_returns(profile: VehicleProfile, pose, ranges, tolerance: float) -> np
     neighbour[1:] |= near
     neighbour[:-1] |= near
     hit &= neighbour
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    ox, oy = pose[0] + c * g.laser_x - s * g.laser_y, pose[1] + s * g.laser_x + c * g.laser_y
+    ox, oy = laser_origin(profile, pose)
     a = pose[2] + g.laser_yaw + spec.angles[hit]
     r = ranges[hit]
     return np.column_stack((ox + r * np.cos(a), oy + r * np.sin(a)))

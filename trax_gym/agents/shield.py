@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from trax_gym.agents.base import Agent, Prior, Status, laser_returns
+from trax_gym.agents.base import Agent, Prior, Status, laser_origin, laser_returns
 from trax_gym.config import check
 from trax_gym.localization import MapLocalizer
 from trax_gym.models.controller import wheel_step
@@ -238,9 +238,7 @@ class Shield(Agent):
             old = old[keep]
         if len(old):  # forget what the laser now sees through
             g, spec = self._profile.geometry, self._profile.laser
-            c, s = math.cos(pose[2]), math.sin(pose[2])
-            lx = pose[0] + c * g.laser_x - s * g.laser_y
-            ly = pose[1] + s * g.laser_x + c * g.laser_y
+            lx, ly = laser_origin(self._profile, pose)
             dx, dy = old[:, 0] - lx, old[:, 1] - ly
             bearing = np.arctan2(dy, dx) - pose[2] - g.laser_yaw
             bearing = (bearing + math.pi) % (2.0 * math.pi) - math.pi

@@ -113,7 +113,7 @@ def load_brake_cached(folder: str) -> Brake | None:
 
 @cache
 def _brake_network(folder: str) -> tuple[NumpyPolicy, float] | None:
-    brake = load_brake(folder, read_policy_card(folder))
+    brake = load_brake(folder, load_actor(folder)[1])  # the card, read once
     return None if brake is None else (brake.classifier, brake.threshold)
 
 

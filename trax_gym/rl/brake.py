@@ -165,33 +165,27 @@ def load_brake(folder: str | Path, card: dict[str, Any]) -> Brake | None:
 
 
 def _save_rollout(path: Path, result: dict[str, Any]) -> None:
-    import os
+    from trax_gym.rl.imitation import write_kept_file
 
-    tmp = path.with_name(".tmp-" + path.name)  # not an ep_*.npz until it is whole
-    np.savez(
-        tmp,
+    write_kept_file(
+        path,
         observations=result["observations"],
         outcome=np.array(result["outcome"]),
         scenario=np.array(result["scenario"]),
         seed=np.array(result["seed"]),
     )
-    os.replace(tmp, path)
 
 
 def _load_rollouts(folder: Path) -> tuple[list[np.ndarray], list[str]]:
-    import zipfile
+    from trax_gym.rl.imitation import read_kept_file
 
     xs, outcomes = [], []
     for path in sorted(folder.glob("ep_*.npz")):
-        try:
-            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
-                xs.append(data["observations"])
-                outcomes.append(str(data["outcome"]))
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-            raise ValueError(
-                f"{path}: damaged rollout file ({exc}); delete it and --resume drives that "
-                "rollout again"
-            ) from None
+        data = read_kept_file(
+            path, ("observations", "outcome"), "rollout", "drives that rollout again"
+        )
+        xs.append(data["observations"])
+        outcomes.append(str(data["outcome"]))
     return xs, outcomes
 
 

@@ -506,19 +506,36 @@ def minibatch_descent(
     return mean
 
 
+def read_kept_file(
+    path: Path, keys: tuple[str, ...], kind: str, redo: str
+) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` of a kept npz (``kind``: an episode, a rollout); a damaged one (cut
+    off by a crash, or not an npz) is a one-line ValueError naming it and saying that after
+    deleting it ``--resume`` ``redo`` (e.g. "collects that episode again")."""
+    try:
+        # numpy leaves the file open when it is not a whole npz: open it here
+        with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
+            return {k: data[k] for k in keys}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+        raise ValueError(
+            f"{path}: damaged {kind} file ({exc}); delete it and --resume {redo}"
+        ) from None
+
+
+def write_kept_file(path: Path, **arrays: Any) -> None:
+    """Write the npz ``path`` whole or not at all: under a ``.tmp-`` name (not ``ep_*.npz``, so
+    a resume does not count it) until it is complete, then renamed."""
+    tmp = path.with_name(".tmp-" + path.name)
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
 def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
     xs, ys, episodes = [], [], []
+    keys = ("observations", "labels", "expert_drove", "outcome", "steps")
     for path in sorted(folder.glob("iter_*/ep_*.npz")):
-        try:
-            # numpy leaves the file open when it is not a whole npz: open it here
-            with path.open("rb") as fh, np.load(fh, allow_pickle=False) as data:
-                arrays = {k: data[k] for k in ("observations", "labels", "expert_drove")}
-                outcome, steps = str(data["outcome"]), int(data["steps"])
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-            raise ValueError(
-                f"{path}: damaged episode file ({exc}); delete it and --resume collects that "
-                "episode again"
-            ) from None
+        arrays = read_kept_file(path, keys, "episode", "collects that episode again")
+        outcome, steps = str(arrays["outcome"]), int(arrays["steps"])
         xs.append(arrays["observations"])
         ys.append(arrays["labels"])
         drove = arrays["expert_drove"]
@@ -536,9 +553,8 @@ def _load_records(folder: Path) -> tuple[np.ndarray, np.ndarray, list[dict[str, 
 
 
 def _save_episode(path: Path, result: dict[str, Any]) -> None:
-    tmp = path.with_name(".tmp-" + path.name)  # not an ep_*.npz until it is whole
-    np.savez(
-        tmp,
+    write_kept_file(
+        path,
         observations=result["observations"],
         labels=result["labels"],
         expert_drove=result["expert_drove"],
@@ -547,7 +563,6 @@ def _save_episode(path: Path, result: dict[str, Any]) -> None:
         scenario=np.array(result["scenario"]),
         seed=np.array(result["seed"]),
     )
-    os.replace(tmp, path)
 
 
 def train_imitation(
