@@ -578,7 +578,7 @@ def train_imitation(
 
     from trax_gym.rl.agent import MODEL_FILE, POLICY_FILE
     from trax_gym.rl.numpy_policy import NUMPY_FILE, export_numpy_policy
-    from trax_gym.rl.train import _write_yaml, start_run
+    from trax_gym.rl.train import _timed, _write_yaml, start_run
 
     run_dir = Path(run_dir)
     run_file = run_dir / "run.yaml"
@@ -730,13 +730,6 @@ def plot_curve(curve_file: Path) -> Path | None:
     fig.savefig(out)
     plt.close(fig)
     return out
-
-
-def _timed(record: dict[str, Any], started: float) -> dict[str, Any]:
-    record["wall_seconds"] = round(
-        float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
-    )
-    return record
 
 
 def _fmt(value: float) -> str:

@@ -229,6 +229,15 @@ def start_run(run_dir: Path, config: dict[str, Any], command: str | None, **extr
     return record
 
 
+def _timed(record: dict[str, Any], started: float) -> dict[str, Any]:
+    """``record`` with the seconds since ``started`` (``time.perf_counter``) added to its
+    ``wall_seconds``: a run's wall time over all its resumes."""
+    record["wall_seconds"] = round(
+        float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
+    )
+    return record
+
+
 def _machine() -> str:
     return f"{platform.machine()}, {os.cpu_count()} CPUs, {platform.system()}"
 
@@ -415,9 +424,7 @@ def train(
             saver.save()  # Ctrl-C: keep every step so far; --resume continues from here
             raise Interrupted(run_dir, int(model.num_timesteps)) from None
         finally:
-            record["wall_seconds"] = round(
-                float(record.get("wall_seconds", 0.0)) + time.perf_counter() - started, 1
-            )
+            _timed(record, started)
             record.setdefault("resumed", [])
             if checkpoint is not None:
                 record["resumed"].append({"from_step": done, "command": shlex.join(sys.argv)})
