@@ -12,7 +12,8 @@ from trax_gym.envs import TraxEnv, resolve_scenario
 from trax_gym.maps import GlobalPath, GridMap
 from trax_gym.maps.grid_map import UNKNOWN
 from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams, seven_points
-from trax_gym.planner.rollout import evaluate_candidates
+from trax_gym.planner.planner import footprint_checkpoints
+from trax_gym.planner.rollout import evaluate_candidates, footprint_hits
 from trax_gym.sim import Obstacle
 
 BLIND = PlannerParams(delay_aware=False, hard_horizon=28, preferred_margin=0.0)
@@ -171,6 +172,67 @@ def test_seven_points_are_the_thesis_points(trax):
     assert np.ptp(bigger[:, 1]) == pytest.approx(1.2 * g.width)
 
 
+def _outline_touches(grid, body, pose, step=5e-4):
+    """The reference: the closed outline through ``body`` sampled every ``step`` [m]."""
+    x, y, th = pose
+    c, s = math.cos(th), math.sin(th)
+    bx, by = body[:, 0], body[:, 1]
+    world = np.column_stack((x + c * bx - s * by, y + s * bx + c * by))
+    ends = np.roll(world, -1, axis=0)
+    pts = []
+    for a, b in zip(world, ends, strict=True):
+        n = max(2, math.ceil(float(np.hypot(*(b - a))) / step) + 1)
+        pts.append(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a))
+    return bool(grid.is_occupied(np.concatenate(pts)).any())
+
+
+def test_the_outline_check_sees_a_cell_corner_between_two_points(trax):
+    # A single wall cell whose corner pokes 1.5 cm into the chair's left side halfway between
+    # two of the outline's points (0.05 m apart): the points miss it, the simulator's contact
+    # does not (its walls are these cells), and neither does the outline's edge test.
+    body = footprint_checkpoints(trax, spacing=0.05)
+    half = float(body[:, 1].max())
+    xs = np.sort(body[np.isclose(body[:, 1], half), 0])
+    mid = 0.5 * (xs[3] + xs[4])
+    cells = np.zeros((100, 100), dtype=np.int8)
+    cells[50, 50] = 100  # the cell spans [2.50, 2.55] x [2.50, 2.55] at 0.05 m
+    grid = GridMap(cells, 0.05)
+    # The chair turned 45 deg, its side's point (mid, half - 0.015) on the cell's corner
+    # (2.55, 2.50), whose bisector points to the chair's left: the corner 1.5 cm inside the
+    # side, the side crossing the cell over 3 cm centred between two points.
+    th = math.pi / 4
+    bx, by = mid, half - 0.015
+    x = 2.55 - (math.cos(th) * bx - math.sin(th) * by)
+    y = 2.50 - (math.sin(th) * bx + math.cos(th) * by)
+    pose = (x, y, th)
+    assert _outline_touches(grid, body, pose)
+    assert not footprint_hits(grid.occupied, *grid.frame, body, False, *pose)
+    assert footprint_hits(grid.occupied, *grid.frame, body, True, *pose)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.37])
+def test_the_outline_check_is_exact_on_the_grid(trax, yaw):
+    # Random specks, random poses: the edge test agrees with the outline sampled every 0.5 mm,
+    # on a map drawn at an angle too (the compiled kernels' one grid transform).
+    rng = np.random.default_rng(7)
+    cells = np.where(rng.random((60, 60)) < 0.02, 100, 0).astype(np.int8)
+    grid = GridMap(cells, 0.05, (0.3, -0.2, yaw))
+    body = footprint_checkpoints(trax, spacing=0.05)
+    ox, oy = grid.origin[0], grid.origin[1]
+    c, s = math.cos(yaw), math.sin(yaw)
+    agree = missed = hits = 0
+    for _ in range(400):
+        u, v = rng.uniform(0.9, 2.1, size=2)
+        pose = (ox + c * u - s * v, oy + s * u + c * v, rng.uniform(-math.pi, math.pi))
+        ref = _outline_touches(grid, body, pose)
+        got = footprint_hits(grid.occupied, *grid.frame, body, True, *pose)
+        hits += ref
+        missed += ref and not got
+        agree += ref == got
+    assert missed == 0  # never less than the truth
+    assert hits > 100 and agree >= 398  # and more only by a sliver under 0.5 mm
+
+
 def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
     _, path = corridor_prior(ideal)
     occ = np.zeros((200, 400), dtype=bool)
@@ -193,6 +255,7 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         ideal.geometry.wheelbase,
         tan,
         np.zeros((0, 2)),
+        False,
         occ,
         0.05,
         0.0,

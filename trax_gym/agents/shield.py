@@ -2,7 +2,7 @@
 
 Before the inner agent's action (u1, u2) goes out, the shield asks one question of it: if the
 chair executes this action for one control period and then gets neutral, does it come to a
-standstill without any footprint point entering the map's walls or the laser's recent returns?
+standstill without its footprint touching the map's walls or the laser's recent returns?
 If yes, the action passes unchanged. If not, the shield replaces it by the nearest action that
 passes (in the normalised (u1, u2) box: less speed, other steering), or, when none does, by a stop
 (u1 = 0). Holding that invariant every period means a stopping manoeuvre that is clear is always
@@ -23,14 +23,15 @@ The prediction is the nominal profile's controller, made pessimistic where the r
 - pose: the tricycle arc (2.15) from the map-localised pose (the shield's own
   :class:`~trax_gym.localization.MapLocalizer`: odometry corrected by the laser against the map,
   from the observation and the prior only), at ``substeps`` points per control period;
-- footprint: points all round the footprint's outline, at most ``point_spacing`` apart (the
-  planner's §5.5 points are too sparse: a wall's end slips between them), grown by
-  ``footprint_scale``, against the map and the laser returns of the last ``scan_memory`` scans
-  (grown by ``obstacle_radius``; lone returns are phantoms and dropped, as the planner does),
-  and the returns the map does not explain (farther than ``mapped_distance`` from its walls) for
-  as long as they are within ``obstacle_memory`` of the chair and the laser has not seen through
-  them since: the laser, at the front, cannot see what is beside the chair, and 8 scans (0.8 s)
-  are forgotten before an obstacle seen ahead is abeam.
+- footprint: the outline, through points at most ``point_spacing`` apart, its edges checked
+  cell by cell (:func:`~trax_gym.planner.rollout.footprint_hits`; the planner's §5.5 points
+  are too sparse: a wall's end slips between them), grown by ``footprint_scale``, against the
+  map and the laser returns of the last ``scan_memory`` scans (grown by ``obstacle_radius``;
+  lone returns are phantoms and dropped, as the planner does), and the returns the map does
+  not explain (farther than ``mapped_distance`` from its walls) for as long as they are within
+  ``obstacle_memory`` of the chair and the laser has not seen through them since: the laser,
+  at the front, cannot see what is beside the chair, and 8 scans (0.8 s) are forgotten before
+  an obstacle seen ahead is abeam.
 
 Why localised: odometry drifts about 1 % of the distance driven, and the map is checked in the
 pose's frame. On the buildings test split the odometry was 0.17 m off after 21 m, where a door's
@@ -58,7 +59,7 @@ from trax_gym.localization import MapLocalizer
 from trax_gym.models.controller import wheel_step
 from trax_gym.models.kinematics import arc_core
 from trax_gym.planner.planner import footprint_checkpoints
-from trax_gym.planner.rollout import cell_value, mark_obstacles
+from trax_gym.planner.rollout import footprint_hits, mark_obstacles
 
 
 @dataclass(frozen=True)
@@ -291,7 +292,7 @@ class Shield(Agent):
         occ: np.ndarray,
     ) -> np.ndarray:
         """[C] bool: whether each (u1, u2) [C, 2], held one period then neutral, comes to a stop
-        from (pose, speed [m/s], steering angle φ [rad]) with no footprint point on ``occ``."""
+        from (pose, speed [m/s], steering angle φ [rad]) with the footprint clear of ``occ``."""
         prof, p = self._profile, self.params
         u1 = np.ascontiguousarray(candidates[:, 0], dtype=np.float64)
         v_hold = self._factor_hi * np.asarray(prof.speed.steady_speed(u1), dtype=np.float64)
@@ -358,18 +359,6 @@ class Shield(Agent):
 
 
 @njit(cache=True)
-def _footprint_hits(occ, res, ox, oy, cm, sm, body, x, y, th):
-    """Whether any footprint point at pose (x, y, θ) is on an occupied cell or off the grid."""
-    c, s = math.cos(th), math.sin(th)
-    for i in range(body.shape[0]):
-        px = x + c * body[i, 0] - s * body[i, 1]
-        py = y + s * body[i, 0] + c * body[i, 1]
-        if cell_value(occ, res, ox, oy, cm, sm, px, py, True):
-            return True
-    return False
-
-
-@njit(cache=True)
 def stop_clear(
     pose,
     speed,
@@ -399,7 +388,7 @@ def stop_clear(
 ):
     """For each candidate c: hold (u1[c], φ(u2[c])) one control period, then neutral until the
     speed is below 5 mm/s or ``max_steps`` steps of ``dt`` [s] pass; ``ok[c]`` is whether no
-    checked pose put a footprint point on ``occ``. See :class:`Shield` for the pessimistic model;
+    checked pose put the footprint on ``occ``. See :class:`Shield` for the pessimistic model;
     ``phi_pipe`` are the angles of the commands sent over the last periods, one per period
     (oldest first), ``delays`` [2] the steering delay of the left and right side [periods]
     (neither longer than ``phi_pipe``), ``slews`` [2] their slew rates [rad/s]."""
@@ -410,7 +399,7 @@ def stop_clear(
     decay_brake = math.exp(-dt / tau_brake) if tau_brake > 0.0 else 0.0
     for c in range(u1.shape[0]):
         x, y, th, v, ph = pose[0], pose[1], pose[2], speed, phi
-        clear = not _footprint_hits(occ, res, ox, oy, cm, sm, body, x, y, th)
+        clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, True, x, y, th)
         k = 0
         while clear and k < max_steps:
             period = k // substeps
@@ -429,7 +418,7 @@ def stop_clear(
             ph = wheel_step(ph, t_l, t_r, step_l, step_r)
             s = v * dt  # the exact arc (2.15)
             x, y, th = arc_core(x, y, th, s, s * math.tan(ph) / wheelbase)
-            clear = not _footprint_hits(occ, res, ox, oy, cm, sm, body, x, y, th)
+            clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, True, x, y, th)
             k += 1
             if not moving and v < 0.005:
                 break

@@ -55,26 +55,39 @@ class PlannerParams:
     only. (At the constant u1 of the thesis the two are the same up to the speed spread.)"""
     footprint_scale: float = 1.0
     """Scale of the checked footprint points about the footprint's centre (§5.5)."""
+    footprint_margin: float = 0.0
+    """A margin [m] the plain check keeps on every side of the footprint (0: the footprint as it
+    is, the thesis's). The prediction is right to millimetres, so a plan the check passes at no
+    margin is one the odometry's drift and the speed's spread decide."""
     side_points: int = 8
     """Checked points along each long side between the corners: 1 is the thesis's 7-point check
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
     chair turns in the door; with 8 the points are 0.12 m apart, closer than the thinnest wall
     of the maps plus a cell."""
     point_spacing: float = 0.05
-    """Check points all round the footprint's outline, no more than this [m] apart (a map cell),
-    instead of ``side_points`` (0: the side-points rule). The side-points rule leaves 0.33 m
-    between the front's three points, where a wall's end or a one-cell speck of a SLAM map slips
-    in: every collision of the planner on RealHospital (5 of 5, the front edge 0.26 m off the
-    centre line on a mapped speck) and of the shield on the buildings split (48 of 48) was of
-    this kind. With it (and ``check_substeps`` 3, ``obstacle_radius`` 0.04; 3 seeds each,
-    against the side points' runs): RealHospital 3/3 (was 0/5, 5 collisions), RealDepot 3/3,
-    RealApartment 1/3 (1/5), RealRilo 3 collisions (5 of 5: a diagonal wall the route runs
-    beside, passed at no margin with 1–2 cm of odometry drift); the seven thesis scenarios
-    other than OfficeLoop 3/3 each, OfficeLoop 2/3 (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36
-    2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs covering the footprint are clear, the
-    points are skipped; still, with ``check_substeps`` 3 a replanning costs 1.75–2.4 times the
-    side points' (benchmarks/planner_speed.py: the default tree 16.8 ms against 6.8 ms, with
-    the rollout's shared prefixes)."""
+    """Check the footprint's whole outline, through points no more than this [m] apart (a map cell),
+    instead of ``side_points`` (0: the side-points rule). The edges between the points are checked
+    cell by cell (:func:`~trax_gym.planner.rollout.footprint_hits`), so the check is exact on the
+    grid whatever the spacing; the points are where J4 reads the clearance. Checked at the points
+    alone, a cell's corner poked in between two of them: at the contacts of three of the planner's
+    four collisions on RealRilo, looked at, no point was on an occupied cell, and over random poses
+    among specks the points missed 30 of 332 contacts (tests/test_planner.py). With the edges (20
+    seeds on the thesis suite and ladder levels 0, 6, …, 54, 5 on the real routes, against the
+    points on the same episodes): the thesis suite 151/160 both ways, the ladder 118/200 against
+    117, the real routes 22/25 with one collision (RealApartment, a front corner, odometry 1 cm off)
+    against 21/25 with 4 (RealRilo 3/5 and 2 stops, was 1/5 and 4 collisions). Before the edges, the
+    outline's points alone against the side points: the side-points rule leaves 0.33 m between the
+    front's three points, where a wall's end or a one-cell speck of a SLAM map slips in: every
+    collision of the planner on RealHospital (5 of 5, the front edge 0.26 m off the centre line on a
+    mapped speck) and of the shield on the buildings split (48 of 48) was of this kind. With it (and
+    ``check_substeps`` 3, ``obstacle_radius`` 0.04; 3 seeds each, against the side points' runs):
+    RealHospital 3/3 (was 0/5, 5 collisions), RealDepot 3/3, RealApartment 1/3 (1/5), RealRilo 3
+    collisions (5 of 5: a diagonal wall the route runs beside, passed at no margin with 1–2 cm of
+    odometry drift); the seven thesis scenarios other than OfficeLoop 3/3 each, OfficeLoop 2/3
+    (4/4); Ladder24 3/3, Ladder30 1/3, Ladder36 2/3 (6/7, 3/7, 5/7 over 7 seeds). Where the discs
+    covering the footprint are clear, the points are skipped; still, with ``check_substeps`` 3 a
+    replanning costs 1.75–2.4 times the side points' (benchmarks/planner_speed.py: the default tree
+    16.8 ms against 6.8 ms, with the rollout's shared prefixes)."""
     check_substeps: int = 3
     """Poses per prediction step at which the footprint is checked (1: at the step's end, as
     the thesis): at 0.3 m/s a step of 0.2 s moves a corner 6 cm, and a corner moving
@@ -223,6 +236,7 @@ class PlannerParams:
     def __post_init__(self) -> None:
         check_finite("u1", self.u1, positive=True)
         check_finite("preferred_margin", self.preferred_margin, nonneg=True)
+        check_finite("footprint_margin", self.footprint_margin, nonneg=True)
         check_finite("margin_tolerance", self.margin_tolerance, nonneg=True)
         for name in (
             "horizon",
@@ -325,6 +339,7 @@ THESIS_SIZED = PlannerParams(
     hard_horizon=0,
     delay_aware=False,
     j4=0.0,
+    footprint_margin=0.0,
     point_spacing=0.0,
     check_substeps=1,
     obstacle_radius=0.08,

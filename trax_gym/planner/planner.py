@@ -125,7 +125,7 @@ class BaseTrajectoryPlanner(Agent):
         self._wheelbase = prof.geometry.wheelbase
         self._dt = p.predict_periods / prof.rates.control_hz  # one prediction step [s]
         self._body = footprint_checkpoints(
-            prof, p.footprint_scale, p.side_points, spacing=p.point_spacing
+            prof, p.footprint_scale, p.side_points, p.footprint_margin, p.point_spacing
         )
         self._body_resume = footprint_checkpoints(
             prof, p.footprint_scale, p.side_points, p.resume_margin, p.point_spacing
@@ -339,8 +339,9 @@ class BaseTrajectoryPlanner(Agent):
     def evaluate(self, pose, speed, tan_phi, occ, poses=None, body=None):
         """Scores, collision flags and end poses of candidates with steering tangents
         [C, horizon] from ``pose``; ``poses`` [C, horizon, 3] receives the predictions.
-        ``body``: the footprint checked, "plain", "resume" (grown by ``resume_margin``) or
-        "margin" (grown by ``preferred_margin``); None: "resume" while waiting, else "plain"."""
+        ``body``: the footprint checked, "plain" (grown by ``footprint_margin``), "resume"
+        (grown by ``resume_margin``) or "margin" (grown by ``preferred_margin``); None: "resume"
+        while waiting, else "plain"."""
         if body is None:
             body = "plain" if self.waited is None else "resume"
         which = ("plain", "resume", "margin").index(body)
@@ -357,6 +358,7 @@ class BaseTrajectoryPlanner(Agent):
             self._wheelbase,
             tan_phi,
             (self._body, self._body_resume, self._body_margin)[which],
+            p.point_spacing > 0,  # the outline's vertices: its edges checked cell by cell
             occ,
             *self._grid_args,
             *self._path_args,

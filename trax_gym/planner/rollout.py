@@ -1,9 +1,10 @@
-"""Compiled parts of the base-trajectory planner: rollout, 7-point collision check, criterion.
+"""Compiled parts of the base-trajectory planner: rollout, footprint collision check, criterion.
 
 All candidates of a replanning cycle go through one call of :func:`evaluate_candidates`: each is
 run through the tricycle model (2.15)–(2.16) — the same compiled arc core the simulator and the
 odometry use — with the steering angles the steering model (4.6) gives for its u2 sequence, its
-footprint points are checked against the occupancy grid (map plus laser layer) after every step,
+footprint is checked against the occupancy grid (map plus laser layer) along every step (the
+thesis's 7 points, §5.5, or the whole outline cell by cell: :func:`footprint_hits`),
 its segment is tracked with the switching rules of §5.2, and it is scored by the criterion
 (5.7)–(5.11):
 
@@ -25,6 +26,7 @@ from numba import njit
 
 from trax_gym.maps.grid_map import grid_coords
 from trax_gym.maps.path import segment_frame_core, switch_segment_core
+from trax_gym.models.controller import wheel_step
 from trax_gym.models.kinematics import arc_core, wrap_core
 
 
@@ -57,13 +59,91 @@ def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
 
 
 @njit(cache=True, inline="always")
+def segment_on_cells(occ, gx0, gy0, gx1, gy1):
+    """Whether the straight segment from (gx0, gy0) to (gx1, gy1), in grid coordinates
+    (:func:`~trax_gym.maps.grid_map.grid_coords`), crosses an occupied cell of ``occ`` or leaves
+    the grid: every cell it passes through is visited, in order (Amanatides & Woo's traversal),
+    so nothing of a cell's area slips between its ends. A segment through a cell's corner
+    exactly visits one of the two cells beside it."""
+    rows, cols = occ.shape
+    col, row = math.floor(gx0), math.floor(gy0)
+    steps = abs(math.floor(gx1) - col) + abs(math.floor(gy1) - row)
+    dx, dy = gx1 - gx0, gy1 - gy0
+    step_c = 1 if dx > 0.0 else -1
+    step_r = 1 if dy > 0.0 else -1
+    # the segment's parameter in [0, 1] at the next column and row boundary, and per cell
+    t_col = ((col + (1 if dx > 0.0 else 0)) - gx0) / dx if dx != 0.0 else math.inf
+    t_row = ((row + (1 if dy > 0.0 else 0)) - gy0) / dy if dy != 0.0 else math.inf
+    dt_col = abs(1.0 / dx) if dx != 0.0 else math.inf
+    dt_row = abs(1.0 / dy) if dy != 0.0 else math.inf
+    for _ in range(steps + 1):
+        if row < 0 or row >= rows or col < 0 or col >= cols or occ[row, col]:
+            return True
+        if t_col < t_row:
+            col += step_c
+            t_col += dt_col
+        else:
+            row += step_r
+            t_row += dt_row
+    return False
+
+
+@njit(cache=True)
+def footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, th):
+    """Whether the footprint at pose (x, y, θ) touches an occupied cell of ``occ`` (or leaves the
+    grid). ``body`` [P, 2] are the checked points in the body frame. With ``outline`` they are
+    the outline's vertices in order round it (:func:`~trax_gym.planner.planner.
+    footprint_checkpoints` with a spacing) and the closed polyline through them is checked
+    exactly, cell by cell (:func:`segment_on_cells`): the simulator's walls are those cells, so
+    a cell's corner that pokes in between two points is a hit, as it is a contact there. Without,
+    only the points themselves are checked (the thesis's 7 points, §5.5)."""
+    n = body.shape[0]
+    if n == 0:
+        return False
+    ct, st = math.cos(th), math.sin(th)
+    bx, by = body[n - 1, 0], body[n - 1, 1]
+    gx0, gy0 = grid_coords(
+        resolution, ox, oy, cos_m, sin_m, x + ct * bx - st * by, y + st * bx + ct * by
+    )
+    for p in range(n):
+        bx, by = body[p, 0], body[p, 1]
+        gx, gy = grid_coords(
+            resolution, ox, oy, cos_m, sin_m, x + ct * bx - st * by, y + st * bx + ct * by
+        )
+        if outline:
+            if segment_on_cells(occ, gx0, gy0, gx, gy):
+                return True
+        else:
+            row, col = math.floor(gy), math.floor(gx)
+            if row < 0 or row >= occ.shape[0] or col < 0 or col >= occ.shape[1] or occ[row, col]:
+                return True
+        gx0, gy0 = gx, gy
+    return False
+
+
+@njit(cache=True, inline="always")
 def _footprint_check(
-    occ, clear, resolution, ox, oy, cos_m, sin_m, body, discs, disc_clear, with_j4, x, y, th, d_min
+    occ,
+    clear,
+    resolution,
+    ox,
+    oy,
+    cos_m,
+    sin_m,
+    body,
+    outline,
+    discs,
+    disc_clear,
+    with_j4,
+    x,
+    y,
+    th,
+    d_min,
 ):
-    """(hit, d_min): whether a footprint point at pose (x, y, θ) is on an occupied cell (or off
-    the grid), and ``d_min`` lowered to the points' least clearance when ``with_j4``; the points
-    are skipped where every covering disc reads at least ``disc_clear`` (see
-    :func:`evaluate_candidates`)."""
+    """(hit, d_min): whether the footprint at pose (x, y, θ) touches an occupied cell (or leaves
+    the grid; :func:`footprint_hits`), and ``d_min`` lowered to the points' least clearance when
+    ``with_j4``; the check is skipped where every covering disc reads at least ``disc_clear``
+    (see :func:`evaluate_candidates`)."""
     ct, st = math.cos(th), math.sin(th)
     free = discs.shape[0] > 0
     for q in range(discs.shape[0]):
@@ -74,12 +154,12 @@ def _footprint_check(
             break
     if free:
         return False, d_min
-    for p in range(body.shape[0]):
-        bx, by = body[p, 0], body[p, 1]
-        px, py = x + ct * bx - st * by, y + st * bx + ct * by
-        if _occupied(occ, resolution, ox, oy, cos_m, sin_m, px, py):
-            return True, d_min
-        if with_j4:
+    if footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, th):
+        return True, d_min
+    if with_j4:
+        for p in range(body.shape[0]):
+            bx, by = body[p, 0], body[p, 1]
+            px, py = x + ct * bx - st * by, y + st * bx + ct * by
             d_min = min(d_min, cell_value(clear, resolution, ox, oy, cos_m, sin_m, px, py, 0.0))
     return False, d_min
 
@@ -92,6 +172,7 @@ def evaluate_candidates(
     wheelbase,
     tan_phi,
     body_points,
+    outline,
     occ,
     resolution,
     ox,
@@ -126,25 +207,25 @@ def evaluate_candidates(
 
     start (x, y, θ); speed V [m/s] held over the horizon; dt [s] per step; tan_phi [C, N] the
     tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
-    in the body frame; occ [rows, cols] the occupancy grid with its resolution and origin
-    (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the current segment;
-    criterion weights. A predicted collision within the first ``hard_steps`` steps is fatal
-    (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty`` times the
-    unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl|
-    of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols] (the grid's
-    shape, clearance [m] per cell, 0 off the grid) gives each candidate the clearance term
-    j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the centres of
-    discs that cover the footprint points: at a pose where ``clear`` reads at least
+    in the body frame, with ``outline`` the vertices of the outline in order, whose edges are
+    checked cell by cell (:func:`footprint_hits`); occ [rows, cols] the occupancy grid with its
+    resolution and origin (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the
+    current segment; criterion weights. A predicted collision within the first ``hard_steps``
+    steps is fatal (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty``
+    times the unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps =
+    N). Σ|Δl| of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols]
+    (the grid's shape, clearance [m] per cell, 0 off the grid) gives each candidate the
+    clearance term j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the
+    centres of discs that cover the footprint points: at a pose where ``clear`` reads at least
     ``disc_clear`` at every disc centre (the discs' radius plus the field's error, plus
     clear_cap with j4 > 0) the points are not checked — nothing is near them — which gives the
-    same verdicts, and the same J4, as checking them. Pass D = 0 to check every point, and
-    with j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
+    same verdicts, and the same J4, as checking them. Pass D = 0 to check every point, and with
+    j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
     ``substeps`` poses along each step (its end and, for more than 1, evenly before it): a
-    corner that moves several centimetres a step can cut a wall's corner between two poses.
-    A rollout that enters the goal circle ends there (S = 1). Writes
-    score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C];
-    poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
-    skip).
+    corner that moves several centimetres a step can cut a wall's corner between two poses. A
+    rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a
+    predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N, 3] receives
+    the predicted poses when it has C rows (pass an empty array to skip).
 
     Candidates whose tan φ begin like the candidate's before them (the tree, in its
     lexicographic order) share those steps: the rollout resumes from the state the one before
@@ -208,6 +289,7 @@ def evaluate_candidates(
                     cos_m,
                     sin_m,
                     body_points,
+                    outline,
                     discs,
                     disc_clear,
                     j4 > 0.0,
@@ -350,13 +432,6 @@ def feedback_sequence(
 
 
 @njit(cache=True)
-def _side_of(phi, target):
-    """+1 (left) or −1 (right): the side of a movement of the wheels from φ to ``target``, as
-    the controller model decides it (trax_gym.models.controller.side_of)."""
-    return 1 if max(phi, target) > -min(phi, target) else -1
-
-
-@njit(cache=True)
 def lagged_tangents(phi_cmd, sent, phi0, substeps, delay_l, delay_r, step_l, step_r, tan_out):
     """tan φ per prediction step of every candidate, the wheels following the commands late and
     at a limited rate, as the controller model moves them (trax_gym.models.controller).
@@ -368,8 +443,9 @@ def lagged_tangents(phi_cmd, sent, phi0, substeps, delay_l, delay_r, step_l, ste
     largest change of φ in one control period per side [rad]. The command of period j acts in
     period j + delay; a movement on the left (the larger of |φ|, |target| on the left) takes the
     left delay and slew, one on the right the right ones; where neither moves them, the wheels
-    hold. tan_out [C, N] receives the mean over each step of the mean of tan φ at the start and
-    end of each control period (the heading change of the step's arc).
+    hold (:func:`~trax_gym.models.controller.wheel_step`). tan_out [C, N] receives the mean
+    over each step of the mean of tan φ at the start and end of each control period (the
+    heading change of the step's arc).
 
     Candidates that begin with the same commands as the one before them (the tree, in its
     lexicographic order) share those steps: they are copied, and only the rest is computed.
@@ -399,10 +475,7 @@ def lagged_tangents(phi_cmd, sent, phi0, substeps, delay_l, delay_r, step_l, ste
                 i_l, i_r = j - delay_l, j - delay_r
                 target_l = sent[m + i_l] if i_l < 0 else phi_cmd[c, i_l // substeps]
                 target_r = sent[m + i_r] if i_r < 0 else phi_cmd[c, i_r // substeps]
-                if target_l != ph and _side_of(ph, target_l) > 0:
-                    ph += min(max(target_l - ph, -step_l), step_l)
-                elif target_r != ph and _side_of(ph, target_r) < 0:
-                    ph += min(max(target_r - ph, -step_r), step_r)
+                ph = wheel_step(ph, target_l, target_r, step_l, step_r)
                 t_next = math.tan(ph)
                 acc += 0.5 * (t_now + t_next)
                 t_now = t_next
