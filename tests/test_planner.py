@@ -12,7 +12,7 @@ from trax_gym.envs import TraxEnv, resolve_scenario
 from trax_gym.maps import GlobalPath, GridMap
 from trax_gym.maps.grid_map import UNKNOWN
 from trax_gym.planner import THESIS_SIZED, BaseTrajectoryPlanner, PlannerParams, seven_points
-from trax_gym.planner.planner import footprint_checkpoints
+from trax_gym.planner.planner import footprint_checkpoints, footprint_corners
 from trax_gym.planner.rollout import evaluate_candidates, footprint_hits
 from trax_gym.sim import Obstacle
 
@@ -206,8 +206,9 @@ def test_the_outline_check_sees_a_cell_corner_between_two_points(trax):
     y = 2.50 - (math.sin(th) * bx + math.cos(th) * by)
     pose = (x, y, th)
     assert _outline_touches(grid, body, pose)
-    assert not footprint_hits(grid.occupied, *grid.frame, body, False, *pose)
-    assert footprint_hits(grid.occupied, *grid.frame, body, True, *pose)
+    none = np.zeros((0, 2))
+    assert not footprint_hits(grid.occupied, *grid.frame, body, none, *pose)
+    assert footprint_hits(grid.occupied, *grid.frame, body, footprint_corners(trax), *pose)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.37])
@@ -218,6 +219,7 @@ def test_the_outline_check_is_exact_on_the_grid(trax, yaw):
     cells = np.where(rng.random((60, 60)) < 0.02, 100, 0).astype(np.int8)
     grid = GridMap(cells, 0.05, (0.3, -0.2, yaw))
     body = footprint_checkpoints(trax, spacing=0.05)
+    corners = footprint_corners(trax)
     ox, oy = grid.origin[0], grid.origin[1]
     c, s = math.cos(yaw), math.sin(yaw)
     agree = missed = hits = 0
@@ -225,7 +227,7 @@ def test_the_outline_check_is_exact_on_the_grid(trax, yaw):
         u, v = rng.uniform(0.9, 2.1, size=2)
         pose = (ox + c * u - s * v, oy + s * u + c * v, rng.uniform(-math.pi, math.pi))
         ref = _outline_touches(grid, body, pose)
-        got = footprint_hits(grid.occupied, *grid.frame, body, True, *pose)
+        got = footprint_hits(grid.occupied, *grid.frame, body, corners, *pose)
         hits += ref
         missed += ref and not got
         agree += ref == got
@@ -255,7 +257,7 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         ideal.geometry.wheelbase,
         tan,
         np.zeros((0, 2)),
-        False,
+        np.zeros((0, 2)),
         occ,
         0.05,
         0.0,

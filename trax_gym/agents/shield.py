@@ -23,15 +23,16 @@ The prediction is the nominal profile's controller, made pessimistic where the r
 - pose: the tricycle arc (2.15) from the map-localised pose (the shield's own
   :class:`~trax_gym.localization.MapLocalizer`: odometry corrected by the laser against the map,
   from the observation and the prior only), at ``substeps`` points per control period;
-- footprint: the outline, through points at most ``point_spacing`` apart, its edges checked
-  cell by cell (:func:`~trax_gym.planner.rollout.footprint_hits`; the planner's §5.5 points
-  are too sparse: a wall's end slips between them), grown by ``footprint_scale``, against the
-  map and the laser returns of the last ``scan_memory`` scans (grown by ``obstacle_radius``;
-  lone returns are phantoms and dropped, as the planner does), and the returns the map does
-  not explain (farther than ``mapped_distance`` from its walls) for as long as they are within
-  ``obstacle_memory`` of the chair and the laser has not seen through them since: the laser,
-  at the front, cannot see what is beside the chair, and 8 scans (0.8 s) are forgotten before
-  an obstacle seen ahead is abeam.
+- footprint: the outline, its edges checked cell by cell (exact on the grid:
+  :func:`~trax_gym.planner.rollout.footprint_hits`; the planner's §5.5 points, and points
+  0.04 m apart after them, let a wall's end or a cell's corner in between, unseen: every
+  collision of the shielded agents on the buildings test split before the points were), grown
+  by ``footprint_scale``, against the map and the laser returns of the last ``scan_memory``
+  scans (grown by ``obstacle_radius``; lone returns are phantoms and dropped, as the planner
+  does), and the returns the map does not explain (farther than ``mapped_distance`` from its
+  walls) for as long as they are within ``obstacle_memory`` of the chair and the laser has not
+  seen through them since: the laser, at the front, cannot see what is beside the chair, and
+  8 scans (0.8 s) are forgotten before an obstacle seen ahead is abeam.
 
 Why localised: odometry drifts about 1 % of the distance driven, and the map is checked in the
 pose's frame. On the buildings test split the odometry was 0.17 m off after 21 m, where a door's
@@ -58,7 +59,7 @@ from trax_gym.config import check
 from trax_gym.localization import MapLocalizer
 from trax_gym.models.controller import wheel_step
 from trax_gym.models.kinematics import arc_core
-from trax_gym.planner.planner import footprint_checkpoints
+from trax_gym.planner.planner import footprint_corners
 from trax_gym.planner.rollout import footprint_hits, mark_obstacles
 
 
@@ -68,12 +69,6 @@ class ShieldParams:
 
     footprint_scale: float = 1.05
     """Growth of the footprint about its centre for the check [-] (margin for odometry drift)."""
-    point_spacing: float = 0.04
-    """Largest gap between checked points along the footprint's outline, on all four sides [m].
-    Under the map's 0.05 m cells: with the planner's points (three across the front, 0.17 m
-    apart along the sides) the end of a one-cell wall or a wall's corner entered the footprint
-    between two points, unseen; that was every collision of the shielded agents on the
-    buildings test split."""
     substeps: int = 2
     """Checked poses per control period."""
     max_seconds: float = 6.0
@@ -106,7 +101,6 @@ class ShieldParams:
 
     def __post_init__(self) -> None:
         check(self.footprint_scale >= 1.0, "footprint_scale", self.footprint_scale, "must be >= 1")
-        check(self.point_spacing > 0, "point_spacing", self.point_spacing, "must be > 0")
         check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
         check(self.max_seconds > 0, "max_seconds", self.max_seconds, "must be > 0")
         check(self.obstacle_memory >= 0, "obstacle_memory", self.obstacle_memory, "must be >= 0")
@@ -126,7 +120,7 @@ class Shield(Agent):
         self._profile = prof
         self._period = 1.0 / prof.rates.control_hz
         self._dt = self._period / p.substeps
-        self._body = footprint_checkpoints(prof, p.footprint_scale, spacing=p.point_spacing)
+        self._body = footprint_corners(prof, p.footprint_scale)  # checked edge by edge
         self._wheelbase = prof.geometry.wheelbase
         st, acc = prof.steering, prof.acceleration
         self._side_delays = np.array(
@@ -399,7 +393,7 @@ def stop_clear(
     decay_brake = math.exp(-dt / tau_brake) if tau_brake > 0.0 else 0.0
     for c in range(u1.shape[0]):
         x, y, th, v, ph = pose[0], pose[1], pose[2], speed, phi
-        clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, True, x, y, th)
+        clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, body, x, y, th)
         k = 0
         while clear and k < max_steps:
             period = k // substeps
@@ -418,7 +412,7 @@ def stop_clear(
             ph = wheel_step(ph, t_l, t_r, step_l, step_r)
             s = v * dt  # the exact arc (2.15)
             x, y, th = arc_core(x, y, th, s, s * math.tan(ph) / wheelbase)
-            clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, True, x, y, th)
+            clear = not footprint_hits(occ, res, ox, oy, cm, sm, body, body, x, y, th)
             k += 1
             if not moving and v < 0.005:
                 break

@@ -58,7 +58,13 @@ class PlannerParams:
     footprint_margin: float = 0.0
     """A margin [m] the plain check keeps on every side of the footprint (0: the footprint as it
     is, the thesis's). The prediction is right to millimetres, so a plan the check passes at no
-    margin is one the odometry's drift and the speed's spread decide."""
+    margin is one the odometry's drift and the speed's spread decide. Measured at 0.01 against
+    0 (20 paired seeds, the exact outline check): Ladder54, whose door is as wide as the chair,
+    7 collisions in 20 against 17, but Ladder30 10/20 against 13, Ladder36 4 against 7,
+    OfficeLoop 12 against 14 and ChairsInCorridor 17 against 18 (stops), DoorToCorridor and
+    CorridorToDoor 20/20 both; the real routes (5 seeds) RealRilo 4/5 against 3/5 and
+    RealApartment's one collision either way. Off: it buys the infeasible level's stops with
+    the feasible levels' successes, and the collisions it leaves are at the same door."""
     side_points: int = 8
     """Checked points along each long side between the corners: 1 is the thesis's 7-point check
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the

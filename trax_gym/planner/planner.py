@@ -60,7 +60,7 @@ def footprint_checkpoints(
     g = profile.geometry
     x0, x1, w = -g.rear_overhang - margin, g.front + margin, 0.5 * g.width + margin
     xm = 0.5 * (x0 + x1)
-    if spacing > 0:
+    if spacing > 0:  # (the corners are footprint_corners', in their order)
         corners = np.array([[x0, -w], [x1, -w], [x1, w], [x0, w]])
         sides = []
         for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
@@ -77,6 +77,14 @@ def footprint_checkpoints(
     out[:, 0] = xm + scale * (out[:, 0] - xm)
     out[:, 1] *= scale
     return out
+
+
+def footprint_corners(profile, scale: float = 1.0, margin: float = 0.0) -> np.ndarray:
+    """The footprint's outline [4, 2], body frame, in order round it (rear right, front right,
+    front left, rear left): grown by ``margin`` [m] on every side, then scaled by ``scale``
+    about its centre, as :func:`footprint_checkpoints` places its points. The polygon the
+    outline check traverses cell by cell (:func:`~trax_gym.planner.rollout.footprint_hits`)."""
+    return footprint_checkpoints(profile, scale, margin=margin, spacing=math.inf)
 
 
 def covering_discs(points: np.ndarray, count: int = 3) -> tuple[np.ndarray, float]:
@@ -132,6 +140,13 @@ class BaseTrajectoryPlanner(Agent):
         )
         self._body_margin = footprint_checkpoints(
             prof, p.footprint_scale, p.side_points, p.preferred_margin, p.point_spacing
+        )
+        # with the outline's points, its corners: the polygon checked edge by edge
+        self._outlines = tuple(
+            footprint_corners(prof, p.footprint_scale, margin)
+            if p.point_spacing > 0
+            else np.zeros((0, 2))
+            for margin in (p.footprint_margin, p.resume_margin, p.preferred_margin)
         )
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
@@ -358,7 +373,7 @@ class BaseTrajectoryPlanner(Agent):
             self._wheelbase,
             tan_phi,
             (self._body, self._body_resume, self._body_margin)[which],
-            p.point_spacing > 0,  # the outline's vertices: its edges checked cell by cell
+            self._outlines[which],
             occ,
             *self._grid_args,
             *self._path_args,

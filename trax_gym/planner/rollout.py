@@ -52,12 +52,6 @@ def cell_value(field, resolution, ox, oy, cos_m, sin_m, x, y, outside):
     return field[row, col]
 
 
-@njit(cache=True)
-def _occupied(occ, resolution, ox, oy, cos_m, sin_m, x, y):
-    """Whether world point (x, y) lies on an occupied cell or off the grid."""
-    return cell_value(occ, resolution, ox, oy, cos_m, sin_m, x, y, True)
-
-
 @njit(cache=True, inline="always")
 def segment_on_cells(occ, gx0, gy0, gx1, gy1):
     """Whether the straight segment from (gx0, gy0) to (gx1, gy1), in grid coordinates
@@ -91,33 +85,32 @@ def segment_on_cells(occ, gx0, gy0, gx1, gy1):
 @njit(cache=True)
 def footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, th):
     """Whether the footprint at pose (x, y, θ) touches an occupied cell of ``occ`` (or leaves the
-    grid). ``body`` [P, 2] are the checked points in the body frame. With ``outline`` they are
-    the outline's vertices in order round it (:func:`~trax_gym.planner.planner.
-    footprint_checkpoints` with a spacing) and the closed polyline through them is checked
-    exactly, cell by cell (:func:`segment_on_cells`): the simulator's walls are those cells, so
-    a cell's corner that pokes in between two points is a hit, as it is a contact there. Without,
-    only the points themselves are checked (the thesis's 7 points, §5.5)."""
-    n = body.shape[0]
-    if n == 0:
-        return False
+    grid). With ``outline`` [V, 2] (body frame; :func:`~trax_gym.planner.planner.
+    footprint_corners`) the closed polygon through its vertices is checked exactly, edge by
+    edge and cell by cell (:func:`segment_on_cells`): the simulator's walls are those cells, so
+    a cell's corner that pokes into an edge is a hit, as it is a contact there. With V = 0 the
+    points ``body`` [P, 2] (body frame) are checked instead (the thesis's 7 points, §5.5)."""
     ct, st = math.cos(th), math.sin(th)
-    bx, by = body[n - 1, 0], body[n - 1, 1]
-    gx0, gy0 = grid_coords(
-        resolution, ox, oy, cos_m, sin_m, x + ct * bx - st * by, y + st * bx + ct * by
-    )
-    for p in range(n):
-        bx, by = body[p, 0], body[p, 1]
-        gx, gy = grid_coords(
+    n = outline.shape[0]
+    if n > 0:
+        bx, by = outline[n - 1, 0], outline[n - 1, 1]
+        gx0, gy0 = grid_coords(
             resolution, ox, oy, cos_m, sin_m, x + ct * bx - st * by, y + st * bx + ct * by
         )
-        if outline:
+        for p in range(n):
+            bx, by = outline[p, 0], outline[p, 1]
+            gx, gy = grid_coords(
+                resolution, ox, oy, cos_m, sin_m, x + ct * bx - st * by, y + st * bx + ct * by
+            )
             if segment_on_cells(occ, gx0, gy0, gx, gy):
                 return True
-        else:
-            row, col = math.floor(gy), math.floor(gx)
-            if row < 0 or row >= occ.shape[0] or col < 0 or col >= occ.shape[1] or occ[row, col]:
-                return True
-        gx0, gy0 = gx, gy
+            gx0, gy0 = gx, gy
+        return False
+    for p in range(body.shape[0]):
+        bx, by = body[p, 0], body[p, 1]
+        px, py = x + ct * bx - st * by, y + st * bx + ct * by
+        if cell_value(occ, resolution, ox, oy, cos_m, sin_m, px, py, True):
+            return True
     return False
 
 
@@ -206,27 +199,25 @@ def evaluate_candidates(
     """Roll out every candidate and score it.
 
     start (x, y, θ); speed V [m/s] held over the horizon; dt [s] per step; tan_phi [C, N] the
-    tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
-    in the body frame, with ``outline`` the vertices of the outline in order, whose edges are
-    checked cell by cell (:func:`footprint_hits`); occ [rows, cols] the occupancy grid with its
-    resolution and origin (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the
-    current segment; criterion weights. A predicted collision within the first ``hard_steps``
-    steps is fatal (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty``
-    times the unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps =
-    N). Σ|Δl| of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols]
-    (the grid's shape, clearance [m] per cell, 0 off the grid) gives each candidate the
-    clearance term j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the
-    centres of discs that cover the footprint points: at a pose where ``clear`` reads at least
-    ``disc_clear`` at every disc centre (the discs' radius plus the field's error, plus
-    clear_cap with j4 > 0) the points are not checked — nothing is near them — which gives the
-    same verdicts, and the same J4, as checking them. Pass D = 0 to check every point, and with
-    j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
-    ``substeps`` poses along each step (its end and, for more than 1, evenly before it): a
-    corner that moves several centimetres a step can cut a wall's corner between two poses. A
-    rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a
-    predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N, 3] receives
-    the predicted poses when it has C rows (pass an empty array to skip).
-
+    tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points in
+    the body frame, ``outline`` [V, 2] the footprint's polygon, whose edges are checked cell by cell
+    (V = 0: the points instead; :func:`footprint_hits`); occ [rows, cols] the occupancy grid with
+    its resolution and origin (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the
+    current segment; criterion weights. A predicted collision within the first ``hard_steps`` steps
+    is fatal (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty`` times the
+    unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl| of a
+    shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols] (the grid's shape,
+    clearance [m] per cell, 0 off the grid) gives each candidate the clearance term j4 · min(d_min,
+    clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the centres of discs that cover the
+    footprint points: at a pose where ``clear`` reads at least ``disc_clear`` at every disc centre
+    (the discs' radius plus the field's error, plus clear_cap with j4 > 0) the points are not
+    checked — nothing is near them — which gives the same verdicts, and the same J4, as checking
+    them. Pass D = 0 to check every point, and with j4 = 0 too, ``clear`` is not read (pass any 2-D
+    array). The footprint is checked at ``substeps`` poses along each step (its end and, for more
+    than 1, evenly before it): a corner that moves several centimetres a step can cut a wall's
+    corner between two poses. A rollout that enters the goal circle ends there (S = 1). Writes score
+    [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N,
+    3] receives the predicted poses when it has C rows (pass an empty array to skip).
     Candidates whose tan φ begin like the candidate's before them (the tree, in its
     lexicographic order) share those steps: the rollout resumes from the state the one before
     had there (pose, segment, Σ|Δl|, switch, d_min), and a candidate whose shared steps already
