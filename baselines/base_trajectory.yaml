@@ -36,15 +36,17 @@ replan_steps: 4
 replan_distance: 0.0
 # Scale of the checked footprint points about the footprint's centre (§5.5).
 footprint_scale: 1.0
-# A margin [m] the plain check keeps on every side of the footprint (0: the footprint as it is,
-# the thesis's). The prediction is right to millimetres, so a plan the check passes at no margin
-# is one the odometry's drift and the speed's spread decide. Measured at 0.01 against 0 (20 paired
-# seeds, the exact outline check): Ladder54, whose door is as wide as the chair, 7 collisions in
-# 20 against 17, but Ladder30 10/20 against 13, Ladder36 4 against 7, OfficeLoop 12 against 14 and
-# ChairsInCorridor 17 against 18 (stops), DoorToCorridor and CorridorToDoor 20/20 both; the real
-# routes (5 seeds) RealRilo 4/5 against 3/5 and RealApartment's one collision either way. Off: it
-# buys the infeasible level's stops with the feasible levels' successes, and the collisions it
-# leaves are at the same door.
+# A margin [m] the plain check keeps between the footprint and the map's walls on every side (0:
+# none, the thesis's), not the laser's returns. Odometry drift moves the map against the chair
+# (the map is checked in the odometry's frame: 1.7 cm at Ladder54's door after 9 m, at the contact
+# of both of its collisions looked at), while an obstacle the laser sees stands where the laser
+# sees it, relative to the chair; the prediction itself is right to millimetres. The outline grown
+# by it is checked against the map's cells alone, the plain outline against the map and the laser
+# layer. Measured at 0.01 m on every obstacle alike (20 paired seeds, the exact outline check):
+# Ladder54, whose door is as wide as the chair, 7 collisions in 20 against 17, but Ladder30 10/20
+# against 13, Ladder36 4 against 7, OfficeLoop 12 against 14 and ChairsInCorridor 17 against 18
+# (stops in the slalom between the unmapped boxes), DoorToCorridor and CorridorToDoor 20/20 both;
+# the real routes (5 seeds) 23/25 against 22/25, RealApartment's one collision either way.
 footprint_margin: 0.0
 # Checked points along each long side between the corners: 1 is the thesis's 7-point check (§5.5),
 # which lets a door jamb slip between the corner and the middle of the side while the chair turns

@@ -235,6 +235,30 @@ def test_the_outline_check_is_exact_on_the_grid(trax, yaw):
     assert hits > 100 and agree >= 398  # and more only by a sliver under 0.5 mm
 
 
+def test_the_footprint_margin_keeps_off_the_map_but_not_off_the_laser_layer(trax):
+    # The chair drives straight along the corridor with its left side 5 mm from the upper wall
+    # (its inner face at y = 2.95): clear for the plain check; with a 1 cm footprint_margin the
+    # map's wall is too close. A box the laser sees 5 mm from the side is an obstacle where the
+    # laser puts it, odometry or not: the margin does not apply to it.
+    grid, path = corridor_prior(trax)
+    half = 0.5 * trax.geometry.width
+    pose = np.array([2.0, 2.95 - half - 0.005, 0.0])
+    straight = np.zeros((1, 10))
+    results = {}
+    for margin in (0.0, 0.01):
+        params = dataclasses.replace(BLIND, footprint_margin=margin, hard_horizon=10)
+        planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+        wall = planner.evaluate(pose, 0.3, straight, planner._map_occ)[1][0]
+        # the same gap to an unmapped box, in the laser layer only: the chair 0.6 m lower
+        low = pose - np.array([0.0, 0.6, 0.0])
+        layer = planner._map_occ.copy()
+        layer[round((low[1] + half + 0.005) / 0.05) :, 40:60] = True  # from y = 2.35, x 2-3 m
+        box = planner.evaluate(low, 0.3, straight, layer)[1][0]
+        results[margin] = (bool(wall), bool(box))
+    assert results[0.0] == (False, False)
+    assert results[0.01] == (True, False)
+
+
 def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
     _, path = corridor_prior(ideal)
     occ = np.zeros((200, 400), dtype=bool)
@@ -258,6 +282,8 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         tan,
         np.zeros((0, 2)),
         np.zeros((0, 2)),
+        np.zeros((0, 2)),
+        occ,
         occ,
         0.05,
         0.0,

@@ -133,7 +133,7 @@ class BaseTrajectoryPlanner(Agent):
         self._wheelbase = prof.geometry.wheelbase
         self._dt = p.predict_periods / prof.rates.control_hz  # one prediction step [s]
         self._body = footprint_checkpoints(
-            prof, p.footprint_scale, p.side_points, p.footprint_margin, p.point_spacing
+            prof, p.footprint_scale, p.side_points, spacing=p.point_spacing
         )
         self._body_resume = footprint_checkpoints(
             prof, p.footprint_scale, p.side_points, p.resume_margin, p.point_spacing
@@ -146,8 +146,12 @@ class BaseTrajectoryPlanner(Agent):
             footprint_corners(prof, p.footprint_scale, margin)
             if p.point_spacing > 0
             else np.zeros((0, 2))
-            for margin in (p.footprint_margin, p.resume_margin, p.preferred_margin)
+            for margin in (0.0, p.resume_margin, p.preferred_margin)
         )
+        # the plain check's margin from the map's walls (not the laser's returns)
+        self._map_outline = np.zeros((0, 2))
+        if p.footprint_margin > 0 and p.point_spacing > 0:
+            self._map_outline = footprint_corners(prof, p.footprint_scale, p.footprint_margin)
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
         phi_levels = np.clip(
@@ -189,7 +193,9 @@ class BaseTrajectoryPlanner(Agent):
         if p.point_spacing > 0:
             # the field is exact to its cells' size; a marked return reaches a cell further
             error = 2.0 * grid.resolution + (p.clearance_cap if p.j4 > 0 else 0.0)
-            self._discs, r = covering_discs(self._body)
+            self._discs, r = covering_discs(
+                self._map_outline if len(self._map_outline) else self._body
+            )
             _, r_resume = covering_discs(self._body_resume)
             _, r_margin = covering_discs(self._body_margin)
             self._disc_clear = (r + error, r_resume + error, r_margin + error)
@@ -207,6 +213,7 @@ class BaseTrajectoryPlanner(Agent):
         self._score, self._collided = np.empty(n), np.empty(n, dtype=np.bool_)
         self._end, self._switched = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
         self._no_poses = np.empty((0, 0, 3))
+        self._no_outline = np.zeros((0, 2))
         self.reset()
 
     # -- Agent -----------------------------------------------------------------------------------
@@ -354,9 +361,9 @@ class BaseTrajectoryPlanner(Agent):
     def evaluate(self, pose, speed, tan_phi, occ, poses=None, body=None):
         """Scores, collision flags and end poses of candidates with steering tangents
         [C, horizon] from ``pose``; ``poses`` [C, horizon, 3] receives the predictions.
-        ``body``: the footprint checked, "plain" (grown by ``footprint_margin``), "resume"
-        (grown by ``resume_margin``) or "margin" (grown by ``preferred_margin``); None: "resume"
-        while waiting, else "plain"."""
+        ``body``: the footprint checked, "plain" (``footprint_margin`` from the map's walls),
+        "resume" (grown by ``resume_margin``) or "margin" (grown by ``preferred_margin``); None:
+        "resume" while waiting, else "plain"."""
         if body is None:
             body = "plain" if self.waited is None else "resume"
         which = ("plain", "resume", "margin").index(body)
@@ -374,6 +381,8 @@ class BaseTrajectoryPlanner(Agent):
             tan_phi,
             (self._body, self._body_resume, self._body_margin)[which],
             self._outlines[which],
+            self._map_outline if which == 0 else self._no_outline,
+            self._map_occ,
             occ,
             *self._grid_args,
             *self._path_args,
