@@ -67,7 +67,12 @@ class PlannerParams:
     collisions in 20 against 17, but Ladder30 10/20 against 13, Ladder36 4 against 7,
     OfficeLoop 12 against 14 and ChairsInCorridor 17 against 18 (stops in the slalom between
     the unmapped boxes), DoorToCorridor and CorridorToDoor 20/20 both; the real routes (5
-    seeds) 23/25 against 22/25, RealApartment's one collision either way."""
+    seeds) 23/25 against 22/25, RealApartment's one collision either way. From the map's walls
+    only, as now, at 0.01 m: Ladder54 7 collisions, Ladder30 12, Ladder36 4, OfficeLoop 12,
+    ChairsInCorridor 18, DoorToCorridor and CorridorToDoor 20; the real routes RealRilo 3/5 and
+    RealApartment's collision again. Off: it halves the infeasible level's collisions (1.7 cm of
+    drift there is more than 1 cm) and costs OfficeLoop's doors and the narrow levels more than
+    the spread of 20 seeds; the remedy for drift is the localised pose (``+loc``)."""
     side_points: int = 8
     """Checked points along each long side between the corners: 1 is the thesis's 7-point check
     (§5.5), which lets a door jamb slip between the corner and the middle of the side while the
