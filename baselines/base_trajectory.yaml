@@ -18,7 +18,10 @@ horizon: 56
 # Ladder24, 30, 36, 42), but 5 collisions against 3: shortened together with ``delay_aware`` and
 # ``preferred_margin``.
 hard_horizon: 7
-# Cost of a collision after the hard horizon, times the unplayed fraction of the horizon.
+# Cost of a collision after the hard horizon, times the unplayed fraction of the horizon. Measured
+# at 6 and 10 (20 paired seeds, the exact outline check), to keep OfficeLoop's chair out of the
+# dead end beyond its last door: OfficeLoop 15 and 12 of 20 against 14, ChairsInCorridor 17 and 17
+# against 18, Ladder30 13 all three, Ladder36 7, 6 against 7.
 tail_penalty: 3.0
 # Control periods per prediction step (0.2 s): the steering cannot follow faster changes anyway
 # (delay and slew, §5.3), and a coarser step buys a longer horizon.

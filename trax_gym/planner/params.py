@@ -38,7 +38,10 @@ class PlannerParams:
     63 over 20 paired seeds (ChairsInCorridor, OfficeLoop, Ladder24, 30, 36, 42), but 5
     collisions against 3: shortened together with ``delay_aware`` and ``preferred_margin``."""
     tail_penalty: float = 3.0
-    """Cost of a collision after the hard horizon, times the unplayed fraction of the horizon."""
+    """Cost of a collision after the hard horizon, times the unplayed fraction of the horizon.
+    Measured at 6 and 10 (20 paired seeds, the exact outline check), to keep OfficeLoop's chair
+    out of the dead end beyond its last door: OfficeLoop 15 and 12 of 20 against 14,
+    ChairsInCorridor 17 and 17 against 18, Ladder30 13 all three, Ladder36 7, 6 against 7."""
     predict_periods: int = 2
     """Control periods per prediction step (0.2 s): the steering cannot follow faster changes
     anyway (delay and slew, §5.3), and a coarser step buys a longer horizon."""
