@@ -339,9 +339,12 @@ def test_params_are_validated():
         ("j4", math.inf),
         ("preferred_margin", -0.01),
         ("margin_tolerance", math.nan),
+        ("footprint_margin", -0.01),
     ):
         with pytest.raises(ConfigError, match=field):
             PlannerParams(**{field: value})
+    with pytest.raises(ConfigError, match=r"footprint_margin.*outline check"):
+        PlannerParams(footprint_margin=0.01, point_spacing=0.0)
     assert PlannerParams().n_base_trajectories == 9**4
     assert math.isfinite(THESIS_SIZED.j1)
 

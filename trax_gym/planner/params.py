@@ -254,6 +254,12 @@ class PlannerParams:
         check_finite("u1", self.u1, positive=True)
         check_finite("preferred_margin", self.preferred_margin, nonneg=True)
         check_finite("footprint_margin", self.footprint_margin, nonneg=True)
+        check(
+            self.footprint_margin == 0 or self.point_spacing > 0,
+            "footprint_margin",
+            self.footprint_margin,
+            "needs the outline check (point_spacing > 0)",
+        )
         check_finite("margin_tolerance", self.margin_tolerance, nonneg=True)
         for name in (
             "horizon",

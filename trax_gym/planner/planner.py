@@ -60,7 +60,7 @@ def footprint_checkpoints(
     g = profile.geometry
     x0, x1, w = -g.rear_overhang - margin, g.front + margin, 0.5 * g.width + margin
     xm = 0.5 * (x0 + x1)
-    if spacing > 0:  # (the corners are footprint_corners', in their order)
+    if spacing > 0:  # each side's points from its corner, in footprint_corners' order
         corners = np.array([[x0, -w], [x1, -w], [x1, w], [x0, w]])
         sides = []
         for a, b in zip(corners, np.roll(corners, -1, axis=0), strict=True):
@@ -150,7 +150,7 @@ class BaseTrajectoryPlanner(Agent):
         )
         # the plain check's margin from the map's walls (not the laser's returns)
         self._map_outline = np.zeros((0, 2))
-        if p.footprint_margin > 0 and p.point_spacing > 0:
+        if p.footprint_margin > 0:
             self._map_outline = footprint_corners(prof, p.footprint_scale, p.footprint_margin)
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
