@@ -324,7 +324,8 @@ class Shield(Agent):
         (κ = tan φ / L). Standing or creeping, the encoders' curvature is noise (it read ±3.6
         1/m at rest on DoubleSharpRight, a full lock's sign wrong, and the chair turned into the
         wall): the angle the commands sent have brought the wheels to, through the delay and
-        the slew, as the check predicts them."""
+        the slew, as the check predicts them. Called once a period: it advances that model of
+        the wheels by the period, and takes the measured angle into it when moving."""
         prof, p = self._profile, self.params
         d_l, d_r = (int(d) for d in self._side_delays)
         n = len(self._history)

@@ -148,10 +148,16 @@ class BaseTrajectoryPlanner(Agent):
             else np.zeros((0, 2))
             for margin in (0.0, p.resume_margin, p.preferred_margin)
         )
-        # the plain check's margin from the map's walls (not the laser's returns)
-        self._map_outline = np.zeros((0, 2))
-        if p.footprint_margin > 0:
-            self._map_outline = footprint_corners(prof, p.footprint_scale, p.footprint_margin)
+        # per footprint, the polygon checked against the map's walls alone: the plain check's
+        # margin from them (not from the laser's returns); none for the grown footprints
+        none = np.zeros((0, 2))
+        self._map_outlines = (
+            footprint_corners(prof, p.footprint_scale, p.footprint_margin)
+            if p.footprint_margin > 0
+            else none,
+            none,
+            none,
+        )
         self._intended_speed = float(prof.speed.steady_speed(p.u1))
         # The tree: every combination of the angle levels over the pieces, held per piece.
         phi_levels = np.clip(
@@ -194,7 +200,7 @@ class BaseTrajectoryPlanner(Agent):
             # the field is exact to its cells' size; a marked return reaches a cell further
             error = 2.0 * grid.resolution + (p.clearance_cap if p.j4 > 0 else 0.0)
             self._discs, r = covering_discs(
-                self._map_outline if len(self._map_outline) else self._body
+                self._map_outlines[0] if len(self._map_outlines[0]) else self._body
             )
             _, r_resume = covering_discs(self._body_resume)
             _, r_margin = covering_discs(self._body_margin)
@@ -213,7 +219,6 @@ class BaseTrajectoryPlanner(Agent):
         self._score, self._collided = np.empty(n), np.empty(n, dtype=np.bool_)
         self._end, self._switched = np.empty((n, 3)), np.empty(n, dtype=np.bool_)
         self._no_poses = np.empty((0, 0, 3))
-        self._no_outline = np.zeros((0, 2))
         self.reset()
 
     # -- Agent -----------------------------------------------------------------------------------
@@ -381,7 +386,7 @@ class BaseTrajectoryPlanner(Agent):
             tan_phi,
             (self._body, self._body_resume, self._body_margin)[which],
             self._outlines[which],
-            self._map_outline if which == 0 else self._no_outline,
+            self._map_outlines[which],
             self._map_occ,
             occ,
             *self._grid_args,

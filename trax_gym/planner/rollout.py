@@ -137,9 +137,8 @@ def _footprint_check(
 ):
     """(hit, d_min): whether the footprint at pose (x, y, θ) touches an occupied cell (or leaves
     the grid; :func:`footprint_hits`) or ``map_outline`` touches one of ``map_occ``, and
-    ``d_min`` lowered to the points' least clearance when
-    ``with_j4``; the check is skipped where every covering disc reads at least ``disc_clear``
-    (see :func:`evaluate_candidates`)."""
+    ``d_min`` lowered to the points' least clearance when ``with_j4``; the check is skipped
+    where every covering disc reads at least ``disc_clear`` (see :func:`evaluate_candidates`)."""
     ct, st = math.cos(th), math.sin(th)
     free = discs.shape[0] > 0
     for q in range(discs.shape[0]):
@@ -208,32 +207,35 @@ def evaluate_candidates(
     """Roll out every candidate and score it.
 
     start (x, y, θ); speed V [m/s] held over the horizon; dt [s] per step; tan_phi [C, N] the
-    tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points in
-    the body frame, ``outline`` [V, 2] the footprint's polygon, whose edges are checked cell by cell
-    (V = 0: the points instead; :func:`footprint_hits`); ``map_outline`` [W, 2] a larger polygon
-    checked against the map's own occupancy ``map_occ`` alone (a margin from the walls, not the
-    laser's returns; W = 0: none); occ [rows, cols] the occupancy grid with its resolution and
-    origin (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the current segment;
-    criterion weights. A predicted collision within the first ``hard_steps`` steps is fatal (C =
-    −∞); a later one ends the rollout there at a cost of ``tail_penalty`` times the unplayed
-    fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps = N). Σ|Δl| of a shortened
-    rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols] (the grid's shape, clearance
-    [m] per cell, 0 off the grid) gives each candidate the clearance term j4 · min(d_min, clear_cap)
-    / clear_cap. ``discs`` [D, 2] (body frame) are the centres of discs that cover the footprint
-    points: at a pose where ``clear`` reads at least ``disc_clear`` at every disc centre (the discs'
-    radius plus the field's error, plus clear_cap with j4 > 0) the points are not checked — nothing
-    is near them — which gives the same verdicts, and the same J4, as checking them. Pass D = 0 to
-    check every point, and with j4 = 0 too, ``clear`` is not read (pass any 2-D array). The
-    footprint is checked at ``substeps`` poses along each step (its end and, for more than 1, evenly
-    before it): a corner that moves several centimetres a step can cut a wall's corner between two
-    poses. A rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a
-    predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N, 3] receives the
-    predicted poses when it has C rows (pass an empty array to skip). Candidates whose tan φ begin
-    like the candidate's before them (the tree, in its lexicographic order) share those steps: the
-    rollout resumes from the state the one before had there (pose, segment, Σ|Δl|, switch, d_min),
-    and a candidate whose shared steps already ended the one before (a collision, the goal) takes
-    its results. The arithmetic of every step is the same, so the results are those of rolling out
-    each candidate from the start."""
+    tangent of each candidate's steering angle per step; body_points [P, 2] the footprint points
+    in the body frame, ``outline`` [V, 2] the footprint's polygon, whose edges are checked cell
+    by cell (V = 0: the points instead; :func:`footprint_hits`); ``map_outline`` [W, 2] a larger
+    polygon checked against the map's own occupancy ``map_occ`` alone (a margin from the walls,
+    not the laser's returns; W = 0: none); occ [rows, cols] the occupancy grid with its
+    resolution and origin (ox, oy, yaw as cos/sin); the path as frames/circles/theta_ref and the
+    current segment; criterion weights. A predicted collision within the first ``hard_steps``
+    steps is fatal (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty``
+    times the unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps =
+    N). Σ|Δl| of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols]
+    (the grid's shape, clearance [m] per cell, 0 off the grid) gives each candidate the
+    clearance term j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the
+    centres of discs that cover the footprint points: at a pose where ``clear`` reads at least
+    ``disc_clear`` at every disc centre (the discs' radius plus the field's error, plus
+    clear_cap with j4 > 0) the footprint is not checked — nothing is near it — which gives the
+    same verdicts, and the same J4, as checking it. Pass D = 0 to check at every pose, and with
+    j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
+    ``substeps`` poses along each step (its end and, for more than 1, evenly before it): a
+    corner that moves several centimetres a step can cut a wall's corner between two poses. A
+    rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a
+    predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N, 3] receives
+    the predicted poses when it has C rows (pass an empty array to skip).
+
+    Candidates whose tan φ begin like the candidate's before them (the tree, in its
+    lexicographic order) share those steps: the rollout resumes from the state the one before
+    had there (pose, segment, Σ|Δl|, switch, d_min), and a candidate whose shared steps already
+    ended the one before (a collision, the goal) takes its results. The arithmetic of every step
+    is the same, so the results are those of rolling out each candidate from the start.
+    """
     n_cand, horizon = tan_phi.shape
     keep = poses.shape[0] == n_cand
     s = speed * dt
