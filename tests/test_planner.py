@@ -155,6 +155,32 @@ def test_a_fully_blocked_corridor_ends_in_stopped_not_a_collision():
     assert info["true_pose"][0] + env.scenario.profile.geometry.front < 4.0 - 0.15
 
 
+# mid-corridor (the tuned criterion's dl_floor ties 293 there), 1.5 m and 0.5 m before the goal
+TIES = [(PlannerParams(), 6.0), (PlannerParams(), 12.5), (PlannerParams(), 13.5)]
+TIES += [(THESIS_SIZED, 12.5), (THESIS_SIZED, 13.5)]
+
+
+@pytest.mark.parametrize(
+    ("params", "x"), TIES, ids=["tuned-6", "tuned-12.5", "tuned-13.5", "thesis-12.5", "thesis-13.5"]
+)
+def test_tied_candidates_break_to_the_feedback_rule_not_to_a_side(trax, params, x):
+    grid, path = corridor_prior(trax)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+    pose = np.array([x, 1.5, 0.0])  # on the line, along it, nothing in the way
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)
+    plan = planner.replan(pose, ranges, 0.0)
+    tan = planner.predicted_tangents(planner._tree_phi, 0.0) if params.delay_aware else None
+    score = planner.evaluate(
+        pose, plan.speed, planner._tree_tan if tan is None else tan, planner.layer
+    )[0]
+    tied = np.flatnonzero(score == score.max())
+    assert plan.score == score.max() and len(tied) > 1
+    # the tree's first tied candidate turns (the old argmax: right lock first) ...
+    assert np.abs(planner._tree_phi[tied[0]]).max() > 0.15
+    # ... the chosen one, like the feedback rule on the line, drives straight on
+    assert np.abs(plan.phi).max() < 0.02
+
+
 def test_seven_points_are_the_thesis_points(trax):
     pts = seven_points(trax)
     g = trax.geometry

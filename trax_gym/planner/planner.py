@@ -489,10 +489,7 @@ class BaseTrajectoryPlanner(Agent):
             body = "margin" if score.max() >= plain[0].max() - p.margin_tolerance else "plain"
             if body == "plain":
                 score, collided = plain
-        best = int(np.argmax(score))
-        best_score = float(score[best])
         clear = int((~collided).sum())
-        choice = ("tree", self._tree_u2[best])
         # The feedback rule's trajectory and the rest of the last best, completed.
         phi_fb = self.feedback_phi(pose, curvature, speed)
         extras = [("feedback", self._steering.u2_for_angle(phi_fb, p.u1))]
@@ -501,21 +498,50 @@ class BaseTrajectoryPlanner(Agent):
             rest = np.concatenate((self.plan.u2[done:], np.full(done, self.plan.u2[-1])))
             extras.append(("rest", rest))
         u2_extra = np.array([u2 for _, u2 in extras])
-        tan_extra = self.predicted_tangents(self._steering.angle(u2_extra, p.u1), phi_now)
+        phi_extra = self._steering.angle(u2_extra, p.u1)
+        tan_extra = self.predicted_tangents(phi_extra, phi_now)
         s_extra, c_extra, _, _ = self.evaluate(pose, speed, tan_extra, occ, body=body)
         clear += int((~c_extra).sum())
-        for (kind, u2), sc in zip(extras, s_extra):
-            if sc > best_score:
-                best_score, choice = float(sc), (kind, u2)
+        best_score = float(max(score.max(), s_extra.max()))
         if not math.isfinite(best_score):
             return None
-        u2 = np.array(choice[1], dtype=float)
+        kind, u2 = self._break_tie(score, s_extra, best_score, extras, phi_extra, phi_fb)
+        u2 = np.array(u2, dtype=float)
         return Plan(
             u2=u2,
             phi=self._steering.angle(u2, p.u1),
             score=best_score,
-            kind=choice[0],
+            kind=kind,
             speed=speed,
             clear=clear,
             candidates=len(score) + len(extras),
         )
+
+    def _break_tie(
+        self,
+        score: np.ndarray,
+        s_extra: np.ndarray,
+        best_score: float,
+        extras: list[tuple[str, np.ndarray]],
+        phi_extra: np.ndarray,
+        phi_fb: np.ndarray,
+    ) -> tuple[str, np.ndarray]:
+        """The best candidate; of several tied at the best, the one steering nearest the feedback
+        rule's trajectory.
+
+        Ties are common: near a goal, and wherever every candidate keeps its mean |Δl| under
+        dl_floor, thousands of the tree's candidates score the same. The thesis is silent on
+        ties. Taking the first in the tree's order took full right lock (the tree's first
+        branch), and the chair drifted right on every open stretch (StraightCorridor 0.15 m RMS
+        Δl, into the wall at its goal); the feedback rule converges to the line, so its own
+        trajectory wins its ties, and of the others the nearest to it in steering (squared
+        angle differences summed over the horizon), which favours no side.
+        """
+        tied_tree = np.flatnonzero(score == best_score)
+        tied_extra = np.flatnonzero(s_extra == best_score)
+        phi = np.concatenate((self._tree_phi[tied_tree], phi_extra[tied_extra]))
+        k = int(np.argmin(np.square(phi - phi_fb).sum(axis=1)))
+        if k < len(tied_tree):
+            return "tree", self._tree_u2[tied_tree[k]]
+        kind, u2 = extras[tied_extra[k - len(tied_tree)]]
+        return kind, u2
