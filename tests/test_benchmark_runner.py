@@ -11,6 +11,7 @@ import yaml
 
 from trax_gym.benchmark.identity import scenario_id
 from trax_gym.benchmark.runner import (
+    DEFAULT_WRAPPED,
     KIND,
     SCHEMA,
     RunError,
@@ -164,6 +165,14 @@ def test_repeated_agents_and_scenarios_count_once():
     same = str(file.parent / ".." / file.parent.name / file.name)
     items = scenario_list(["Ladder03", "LTurn", "Ladder03", str(file), same, "DoorToCorridor"])
     assert items == ["Ladder03", "LTurn", "DoorToCorridor"]
+
+
+def test_the_default_agents_are_the_registered_ones_and_the_localised_planner():
+    from trax_gym.benchmark.episodes import AGENTS
+
+    agents = agent_list(None)  # registered first, so checked; the wrapped ones checked here
+    assert agents == [*sorted(AGENTS), "base-trajectory+loc"]
+    assert agent_list(",".join(DEFAULT_WRAPPED)) == list(DEFAULT_WRAPPED)
 
 
 def test_a_policy_folder_is_an_agent_checked_like_make_agent_does(tmp_path):

@@ -3,6 +3,7 @@ a safe agent is left alone; the predicted coasting matches first-order braking."
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import gymnasium as gym
@@ -312,6 +313,38 @@ def test_standing_the_check_starts_from_the_wheels_the_commands_turned():
     assert math.isclose(moving, math.atan(0.5 * prior.profile.geometry.wheelbase))
 
 
+def test_the_check_starts_from_a_speed_the_chair_cannot_exceed_after_a_kick_from_rest():
+    """The encoders' speed is the mean over the last period: a period after u1 = 0.15 from rest
+    the chair is faster than it reads. The check's speed bounds the chair's true speed from
+    above (here on the fastest ramp the profile allows), and at a steady speed it stays close
+    to the measured one."""
+    from trax_gym.chair import SimChair
+
+    env = gym.make("trax_gym/StraightCorridor-v0")
+    prior = Prior.from_scenario(env.unwrapped.scenario)
+    sc = env.unwrapped.scenario
+    env.close()
+    profile = dataclasses.replace(
+        prior.profile,
+        acceleration=dataclasses.replace(prior.profile.acceleration, ramp_rate=(1.0, 1.0)),
+    )
+    chair = SimChair(sc.grid, profile, start_pose=(1.0, 1.0, 0.0))
+    chair.reset(seed=0)
+    shield = Shield(StraightAhead(prior), prior, ShieldParams(localize=False))
+    shield._send(np.array([0.15, 0.0]))
+    frame = chair.step(0.15, 0.0)
+    measured, true = float(frame.odom_velocity[0]), float(chair.truth().speed)
+    assert measured < 0.7 * true  # the mean over the period lags
+    assert shield._speed_bound(measured) >= true
+    for _ in range(60):  # steady at u1 = 0.15
+        shield._send(np.array([0.15, 0.0]))
+        frame = chair.step(0.15, 0.0)
+    steady = float(frame.odom_velocity[0])
+    assert steady <= shield._speed_bound(steady) <= 1.08 * steady
+    shield._send(np.array([0.0, 0.0]))  # braking: the bound is the measured speed itself
+    assert shield._speed_bound(steady) == steady
+
+
 def test_the_thesis_episode_that_turned_into_the_wall_from_rest_no_longer_does():
     """DoubleSharpRight, dagger+shield, index 0: standing at a wall with the wheels at full
     right lock, the shield read a left turn from the encoders' curvature, passed a start, and
@@ -321,3 +354,42 @@ def test_the_thesis_episode_that_turned_into_the_wall_from_rest_no_longer_does()
     record = run_episode("DoubleSharpRight", "dagger+shield", 0)
     assert record.outcome != "collision"
     assert record.agent_stats["passed"] > 100
+
+
+def test_the_shield_takes_the_place_of_a_learned_policys_brake():
+    """Behind the shield a policy's brake is dropped (it fired on the shield's replaced
+    commands, which its training rollouts never had); ``inner_brake`` keeps it."""
+    from trax_gym.rl.agent import PolicyAgent
+
+    env = gym.make("trax_gym/StraightCorridor-v0")
+    prior = Prior.from_scenario(env.unwrapped.scenario)
+    env.close()
+    plain = make_agent("dagger", prior)
+    if not isinstance(plain, PolicyAgent) or plain.brake is None:
+        pytest.skip("no shipped dagger policy with a brake")
+
+    def policy(agent):
+        while not isinstance(agent, PolicyAgent):
+            agent = agent.inner
+        return agent
+
+    for name in ("dagger+shield", "dagger+loc+shield", "dagger+shield+loc"):
+        agent = make_agent(name, prior)
+        assert policy(agent).brake is None, name
+        assert agent.parameters()["brake"] is None
+    kept = Shield(make_agent("dagger", prior), prior, ShieldParams(inner_brake=True))
+    assert kept.inner.brake is not None
+
+    class Skittish(PolicyAgent):
+        """The shipped dagger with a brake that always fires: it never leaves the start."""
+
+        def __init__(self, prior):
+            super().__init__(prior, plain.folder, "skittish")
+            self.brake.threshold = 1e-9
+
+    alone, actions, _, arrived = drive("StraightCorridor", Skittish, seed=0)
+    assert alone.status is Status.STOPPED and not arrived and actions[-1][0] == 0.0  # braked
+    shield, _, collided, arrived = drive(
+        "StraightCorridor", lambda prior: Shield(Skittish(prior), prior), seed=0
+    )
+    assert arrived and not collided and shield.status is Status.DRIVING

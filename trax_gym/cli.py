@@ -88,13 +88,14 @@ class _BenchmarkHelp(argparse.Action):
         super().__init__(option_strings, dest=dest, default=default, nargs=0, **kw)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from trax_gym.benchmark.runner import agent_help
+        from trax_gym.benchmark.runner import DEFAULT_WRAPPED, agent_help
 
         for action in parser._actions:
             if action.dest == "agents":
                 action.help = (
                     f"comma-separated agent names: {agent_help()}; or policy:DIR for a trained "
-                    "policy folder (default: every registered agent)"
+                    "policy folder (default: every registered agent and "
+                    f"{', '.join(DEFAULT_WRAPPED)})"
                 )
         parser.print_help()
         parser.exit()
@@ -215,7 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument(
         "--agents",
         help="comma-separated agent names, or policy:DIR for a trained policy folder "
-        "(default: every registered agent)",
+        "(default: every registered agent and base-trajectory+loc)",
     )
     bench.add_argument(
         "--seeds", type=int, default=3, help="episodes per agent and scenario (default: 3)"

@@ -101,6 +101,12 @@ class Localized(Agent):
         if hasattr(self.inner, "overridden"):
             self.inner.overridden(command)
 
+    def drop_brake(self) -> None:
+        """A shield outside answers for collisions: passed on to an inner learned policy
+        (:meth:`PolicyAgent.drop_brake`)."""
+        if hasattr(self.inner, "drop_brake"):
+            self.inner.drop_brake()
+
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         action = self.inner.act(self.localize(observation))
         self.status = self.inner.status

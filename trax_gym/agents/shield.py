@@ -41,7 +41,8 @@ of 20 ``dagger+shield`` runs of Building255 hit it. Inside ``NAME+shield+loc`` t
 localised already and the shield trusts it (:attr:`Shield.localizer` is None).
 
 A shield that has stood the chair still for ``call_for_help_after`` seconds with nothing clear
-calls for help (:attr:`Status.STOPPED`), as the planner does. :meth:`Shield.stats` counts the
+calls for help (:attr:`Status.STOPPED`), as the planner does; it takes the place of a learned
+policy's own brake, which it drops (``inner_brake``). :meth:`Shield.stats` counts the
 periods it passed, replaced and stopped.
 """
 
@@ -98,6 +99,14 @@ class ShieldParams:
     """Check from the map-localised pose (the module docstring); False: from the odometry pose."""
     call_for_help_after: float = 10.0
     """Seconds standing still with nothing clear before the agent's status becomes STOPPED [s]."""
+    inner_brake: bool = False
+    """Keep a learned policy's own brake (:mod:`trax_gym.rl.brake`) behind the shield. Off: the
+    shield answers for collisions, and the brake, trained on the policy's own unshielded
+    rollouts, fired on the shield's slowed and replaced commands, which it never saw. Over 20
+    paired seeds on the buildings test split ``dagger+shield`` finished 28.4 % of the feasible
+    worlds with the brake and 49.7 % without it, neither with a collision (the shield replaced
+    52 % of the periods without it, 31 % with it; timeouts 42 % and 15 % of the episodes); on
+    the real routes 40 % either way, none colliding."""
 
     def __post_init__(self) -> None:
         check(self.footprint_scale >= 1.0, "footprint_scale", self.footprint_scale, "must be >= 1")
@@ -140,6 +149,8 @@ class Shield(Agent):
         self._frame = grid.frame  # (resolution, ox, oy, cos, sin)
         self.localizer: MapLocalizer | None = MapLocalizer() if p.localize else None
         """Corrects the pose the check starts from; None: the observation's pose is trusted."""
+        if not p.inner_brake and hasattr(inner, "drop_brake"):
+            inner.drop_brake()
         self.reset()
 
     # -- Agent ----------------------------------------------------------------------------------
@@ -177,6 +188,7 @@ class Shield(Agent):
         pose = self._pose(observation)
         v, kappa = (float(x) for x in observation["velocity"])
         phi = self._steering_angle(v, kappa)
+        v = self._speed_bound(v)
         points = laser_returns(
             self._profile, pose, observation["laser"], self.params.neighbour_tolerance
         )
@@ -318,6 +330,22 @@ class Shield(Agent):
             ok,
         )
         return ok
+
+    def _speed_bound(self, measured: float) -> float:
+        """The speed [m/s] the check starts from: at least the measured one, and at least what
+        the last period's command makes of it by the pessimistic model (the fastest rise). The
+        encoders' speed is the mean over the last period, so while the chair speeds up the
+        chair is faster than it says: on DoubleSharpRight a kick of u1 = 0.15 from rest read
+        0.036 m/s a period later and was 0.085 m/s the next, and the coast checked from 0.036
+        at full lock ended on a wall's corner. Taking the measured mean as the period's start
+        speed bounds the speed now from above whether the chair sped up or slowed down."""
+        u1 = self._history[-1][0]
+        v_hold = self._factor_hi * float(self._profile.speed.steady_speed(u1))
+        if v_hold <= measured:
+            return measured
+        if u1 < self._linear_below:
+            return min(v_hold, measured + self._ramp * self._period)
+        return v_hold + (measured - v_hold) * math.exp(-self._period / self._tau_accel)
 
     def _steering_angle(self, v: float, kappa: float) -> float:
         """The steering angle φ [rad] the check starts from. Moving, the measured curvature's

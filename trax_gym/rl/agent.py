@@ -161,6 +161,11 @@ class PolicyAgent(Agent):
         in): the observation's command history holds what was really sent, as in training."""
         self.features.replace_last(command)
 
+    def drop_brake(self) -> None:
+        """Drive without the folder's brake: a shield wrapping this agent answers for
+        collisions (``ShieldParams.inner_brake``)."""
+        self.brake = None
+
     def stats(self) -> dict[str, int]:
         """With a brake: ``braked`` (1 if the brake stopped the chair this episode, else 0)."""
         return {} if self.brake is None else {"braked": int(self.brake.braking)}
