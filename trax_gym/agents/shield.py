@@ -104,9 +104,10 @@ class ShieldParams:
     shield answers for collisions, and the brake, trained on the policy's own unshielded
     rollouts, fired on the shield's slowed and replaced commands, which it never saw. Over 20
     paired seeds on the buildings test split ``dagger+shield`` finished 28.4 % of the feasible
-    worlds with the brake and 49.7 % without it, neither with a collision (the shield replaced
-    52 % of the periods without it, 31 % with it; timeouts 42 % and 15 % of the episodes); on
-    the real routes 40 % either way, none colliding."""
+    worlds with the brake and 49.2 % without it, neither with a collision (the shield replaced
+    52 % of the periods without it, 31 % with it; timeouts 40 % and 15 % of the episodes); on
+    the real routes 40 % either way, none colliding; on the thesis suite and ladder levels 0,
+    6, …, 54 32.5 % against 15 %, none colliding (with the speed bound, :meth:`Shield._speed_bound`)."""
 
     def __post_init__(self) -> None:
         check(self.footprint_scale >= 1.0, "footprint_scale", self.footprint_scale, "must be >= 1")
