@@ -105,18 +105,38 @@ def torch_actor(agent) -> None:
         agent.actor = _TorchActor(load_policy(agent.folder)[0])
 
 
+def first_tied_planner(prior: Prior, params):
+    """The planner choosing as it did when the reference was recorded: of tied candidates the
+    first in the tree's order, the feedback and the rest of the last plan only when strictly
+    better. (It now breaks ties to the feedback rule, which changes its drives; what this
+    harness compares is the simulator.)"""
+    from trax_gym.planner import BaseTrajectoryPlanner
+
+    class FirstTied(BaseTrajectoryPlanner):
+        def _break_tie(self, score, s_extra, best_score, extras, phi_extra, phi_fb):
+            best = int(np.argmax(score))
+            top, choice = float(score[best]), ("tree", self._tree_u2[best])
+            for extra, sc in zip(extras, s_extra):
+                if sc > top:
+                    top, choice = float(sc), extra
+            return choice
+
+    return FirstTied(prior, params)
+
+
 PLANNER_PARAMS = REFERENCE / "base_trajectory.yaml"
 """The planner's parameters the reference was driven with: the shipped ones may be retuned since
 (what this harness compares is the simulator, not the planner)."""
 
 
 def make_reference_agent(agent_name: str, prior: Prior):
-    """The agent as the reference drove: the planner with :data:`PLANNER_PARAMS`, a learned
-    policy by its torch model (:func:`torch_actor`), any other agent as registered."""
+    """The agent as the reference drove: the planner with :data:`PLANNER_PARAMS` and the
+    tie-break of then (:func:`first_tied_planner`), a learned policy by its torch model
+    (:func:`torch_actor`), any other agent as registered."""
     if agent_name == "base-trajectory":
-        from trax_gym.planner import BaseTrajectoryPlanner, PlannerParams
+        from trax_gym.planner import PlannerParams
 
-        return BaseTrajectoryPlanner(prior, PlannerParams.from_yaml(PLANNER_PARAMS))
+        return first_tied_planner(prior, PlannerParams.from_yaml(PLANNER_PARAMS))
     agent = make_agent(agent_name, prior)
     torch_actor(agent)
     return agent
