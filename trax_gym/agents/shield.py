@@ -107,7 +107,8 @@ class ShieldParams:
     worlds with the brake and 49.2 % without it, neither with a collision (the shield replaced
     52 % of the periods without it, 31 % with it; timeouts 40 % and 15 % of the episodes); on
     the real routes 40 % either way, none colliding; on the thesis suite and ladder levels 0,
-    6, …, 54 32.5 % against 15 %, none colliding (with the speed bound, :meth:`Shield._speed_bound`)."""
+    6, …, 54 32.5 % against 15 %, none colliding (with the speed bound,
+    :meth:`Shield._speed_bound`)."""
 
     def __post_init__(self) -> None:
         check(self.footprint_scale >= 1.0, "footprint_scale", self.footprint_scale, "must be >= 1")
