@@ -935,14 +935,13 @@ def scenario_list(specs: list[str]) -> list[str]:
 
 DEFAULT_WRAPPED = ("base-trajectory+loc",)
 """Wrapped agents the default run adds to the registered ones: the planner on the map-localised
-pose, the best agent of the buildings test split and of the ladder (README)."""
+pose, the best agent of the buildings test split and of the real routes (README)."""
 
 
 def agent_list(text: str | None) -> list[str]:
     """``--agents`` → the run's agents: every registered one and :data:`DEFAULT_WRAPPED` if None,
-    else the comma-separated
-    names, repeats counted once; each checked as :func:`make_agent` would make it
-    (``policy:DIR`` included) before any episode starts."""
+    else the comma-separated names, repeats counted once; each checked as :func:`make_agent`
+    would make it (``policy:DIR`` included) before any episode starts."""
     from trax_gym.benchmark.episodes import AGENTS, _register_defaults, check_agent
 
     _register_defaults()
