@@ -13,6 +13,7 @@ import pytest
 from trax_gym.agents import Agent, Prior, Status
 from trax_gym.agents.registry import make_agent
 from trax_gym.agents.shield import Shield, ShieldParams
+from trax_gym.vehicle import load_profile
 
 
 class StraightAhead(Agent):
@@ -343,6 +344,11 @@ def test_the_check_starts_from_a_speed_the_chair_cannot_exceed_after_a_kick_from
     assert steady <= shield._speed_bound(steady) <= 1.08 * steady
     shield._send(np.array([0.0, 0.0]))  # braking: the bound is the measured speed itself
     assert shield._speed_bound(steady) == steady
+    # the ideal profile reaches its speed at once (τ = 0): the bound is that speed
+    ideal = dataclasses.replace(prior, profile=load_profile("ideal"))
+    instant = Shield(StraightAhead(ideal), ideal, ShieldParams(localize=False))
+    instant._send(np.array([0.25, 0.0]))
+    assert instant._speed_bound(0.0) == pytest.approx(ideal.profile.speed.steady_speed(0.25))
 
 
 def test_the_thesis_episode_that_turned_into_the_wall_from_rest_no_longer_does():

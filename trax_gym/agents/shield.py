@@ -347,7 +347,8 @@ class Shield(Agent):
             return measured
         if u1 < self._linear_below:
             return min(v_hold, measured + self._ramp * self._period)
-        return v_hold + (measured - v_hold) * math.exp(-self._period / self._tau_accel)
+        decay = math.exp(-self._period / self._tau_accel) if self._tau_accel > 0.0 else 0.0
+        return v_hold + (measured - v_hold) * decay
 
     def _steering_angle(self, v: float, kappa: float) -> float:
         """The steering angle φ [rad] the check starts from. Moving, the measured curvature's
