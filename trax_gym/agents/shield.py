@@ -58,7 +58,7 @@ from numba import njit
 from trax_gym.agents.base import Agent, Prior, Status, laser_origin, laser_returns
 from trax_gym.config import check
 from trax_gym.localization import MapLocalizer
-from trax_gym.models.controller import wheel_step
+from trax_gym.models.controller import speed_step, wheel_step
 from trax_gym.models.kinematics import arc_core
 from trax_gym.planner.planner import footprint_corners
 from trax_gym.planner.rollout import footprint_hits, mark_obstacles
@@ -345,10 +345,9 @@ class Shield(Agent):
         v_hold = self._factor_hi * float(self._profile.speed.steady_speed(u1))
         if v_hold <= measured:
             return measured
-        if u1 < self._linear_below:
-            return min(v_hold, measured + self._ramp * self._period)
         decay = math.exp(-self._period / self._tau_accel) if self._tau_accel > 0.0 else 0.0
-        return v_hold + (measured - v_hold) * decay
+        ramped = u1 < self._linear_below
+        return float(speed_step(measured, v_hold, ramped, self._ramp, decay, self._period))
 
     def _steering_angle(self, v: float, kappa: float) -> float:
         """The steering angle φ [rad] the check starts from. Moving, the measured curvature's
@@ -431,13 +430,8 @@ def stop_clear(
             period = k // substeps
             moving = period < 1
             v_target = v_hold[c] if moving else 0.0
-            if v_target > v:
-                if moving and u1[c] < linear_below:
-                    v = min(v_target, v + ramp * dt)
-                else:
-                    v = v_target + (v - v_target) * decay_accel
-            else:
-                v = v_target + (v - v_target) * decay_brake
+            decay = decay_accel if v_target > v else decay_brake
+            v = speed_step(v, v_target, moving and u1[c] < linear_below, ramp, decay, dt)
             # the command acting now on each side: still in the pipeline, or the candidate's
             t_l = phi_pipe[n_pipe - d_l + period] if period < d_l else phi_hold[c]
             t_r = phi_pipe[n_pipe - d_r + period] if period < d_r else phi_hold[c]

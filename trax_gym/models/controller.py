@@ -152,6 +152,17 @@ def wheel_step(phi, target_left, target_right, step_left, step_right):
     return phi
 
 
+@njit(cache=True, inline="always")
+def speed_step(v, v_target, ramped, ramp, decay, dt):
+    """The speed [m/s] after one step of ``dt`` [s] from ``v`` towards ``v_target``: the linear
+    ramp of ``ramp`` [m/s²] where ``ramped`` (accelerating with u1 below linear_below_u1) and
+    the chair speeds up, else the exact first-order step (``decay`` = exp(−dt/τ)). The
+    simulator's controller and the shield's pessimistic model of it step by this rule."""
+    if ramped and v_target > v:
+        return min(v_target, v + ramp * dt)
+    return v_target + (v - v_target) * decay
+
+
 @njit(cache=True)
 def _command_angle(u2, u1, state, steer_p):
     """φ commanded by a delayed (u1, u2) without changing the state: the tansig (4.6), or the
@@ -209,11 +220,7 @@ def controller_kernel(
         phi_t = steering_angle_core(u2_t, u1, steer_p)
         lock = phi_t / k[K_PHI_LMAX] if phi_t > 0.0 else phi_t / k[K_PHI_RMAX]
         v_target = v_ss * (1.0 - k[K_MAX_DROP] * lock)
-        v = state[S_V]
-        if v_target > v and u1 < k[K_LINEAR_BELOW]:
-            v = min(v_target, v + k[K_RAMP] * dt)
-        else:
-            v = v_target + (v - v_target) * decay
+        v = speed_step(state[S_V], v_target, u1 < k[K_LINEAR_BELOW], k[K_RAMP], decay, dt)
         state[S_V] = v
 
         # Steering: delayed command, drift inside the dead band, slew-rate limit.
