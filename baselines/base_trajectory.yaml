@@ -19,9 +19,9 @@ horizon: 56
 # ``preferred_margin``.
 hard_horizon: 7
 # Cost of a collision after the hard horizon, times the unplayed fraction of the horizon. Measured
-# at 6 and 10 (20 paired seeds, the exact outline check), to keep OfficeLoop's chair out of the
-# dead end beyond its last door: OfficeLoop 15 and 12 of 20 against 14, ChairsInCorridor 17 and 17
-# against 18, Ladder30 13 all three, Ladder36 7, 6 against 7.
+# at 6 and 10 (20 paired seeds, the exact outline check, OfficeLoop's route before its start moved
+# east): OfficeLoop 15 and 12 of 20 against 14, ChairsInCorridor 17 and 17 against 18, Ladder30 13
+# all three, Ladder36 7, 6 against 7.
 tail_penalty: 3.0
 # Control periods per prediction step (0.2 s): the steering cannot follow faster changes anyway
 # (delay and slew, §5.3), and a coarser step buys a longer horizon.
@@ -122,16 +122,28 @@ j2: 5.0
 # Weight of the predicted segment switch S (5.8): progress along the path.
 j3: 1.0
 # Weight of the clearance term J4 min(d_min, d_cap) / d_cap, not the thesis's (0 there): d_min [m]
-# is the smallest clearance of any checked footprint point to the map or the laser layer over the
-# rollout. Without it every clear candidate is as good as another however close it passes a jamb,
-# and the criterion picks the one that hugs the line. Off, because measured it did not pay: with
-# the side points, 1.0 and d_cap 0.2 (3–4 seeds) CorridorToDoor 4/4 (3/4 without) but Ladder24
-# 2/3, Ladder36 0/3 and OfficeLoop 0/4 (stops; 4/4 without): the minimum over the rollout also
-# scores down every candidate that enters a narrow passage, against one that turns away. With the
-# outline's points, 0.5 and d_cap 0.1: RealRilo 1/3 and no collision (3 collisions without),
-# Ladder30 3/3, but Ladder36 0/3 and OfficeLoop 0/3. A term that compares candidates at equal
-# progress is what would be needed.
-j4: 0.0
+# is the smallest clearance of any checked footprint point over the rollout, to the laser layer's
+# obstacles (``j4_walls`` off) or to them and the map. Without it every clear candidate is as good
+# as another however close it passes, and the criterion picks the one that hugs the line: on
+# ChairsInCorridor the chair passed a chair about 1 cm from the cells the laser had seen of it,
+# then saw its far corner late and stopped with nothing clear. 0.5 without the walls against 0 (20
+# paired seeds, the trax profile): the thesis suite 160/160 on odometry and localised, against 156
+# and 158 (ChairsInCorridor 20 and 20 against 16 and 19); the ladder's levels 0, 6, …, 54 128/200
+# against 125 on odometry (a collision on the feasible Ladder36, the odometry 9 mm off at a wall,
+# beside Ladder54's 8 as before), 142 against 135 localised; the real routes (5 seeds) 17 against
+# 16 on odometry, 25/25 localised either way; the buildings test split (3 seeds) 116 against 114
+# of 135 feasible runs on odometry (3 collisions either way), 130 against 128 localised (none).
+# With the walls counted, 0.5: ChairsInCorridor 20 and 20, but DoorToCorridor 19 and 17 (the
+# minimum over the rollout scores down every candidate that enters a door, against one that turns
+# away: the chair passed the door and stopped in the room); before OfficeLoop's start moved it
+# cost OfficeLoop 7/20 against 14, and 1.0 with d_cap 0.2 (3–4 seeds) Ladder24 2/3, Ladder36 0/3,
+# OfficeLoop 0/4.
+j4: 0.5
+# Whether J4's d_min counts the map's walls. Off: only the laser's returns that the map does not
+# explain (the obstacles the layer adds, within ``wall_tolerance`` of no wall), so that a door,
+# which every route through it must pass within centimetres, costs nothing, and a chair beside the
+# path does (the measurements under ``j4``).
+j4_walls: false
 # d_cap [m]: clearance beyond this scores no more (a chair 1.0 m wide in a 1.4 m corridor has 0.2
 # m a side when centred).
 clearance_cap: 0.2

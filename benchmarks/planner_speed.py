@@ -10,9 +10,10 @@ tree (no preferred margin), also ``delay_aware`` (the wheels predicted behind th
 delay and slew), and as shipped (``_shipped``: delay-aware, the tree checked a second time
 with the preferred margin); the thesis-sized tree (THESIS_SIZED); the default tree's check
 (points all round the outline, ``point_spacing``, 3 times a step) against the side points it
-replaced, and with the clearance term (``j4``). MPPI (:mod:`trax_gym.agents.mppi`) at 2,000
-samples × 56 steps and at its shipped 1,000: one cycle is its obstacle layer from the scan and
-one MPPI update. Medians over ``--cycles`` cycles; the last line is one JSON object.
+replaced, and without the clearance term (``j4`` = 0; every other row has it as shipped).
+MPPI (:mod:`trax_gym.agents.mppi`) at 2,000 samples × 56 steps and at its shipped 1,000: one
+cycle is its obstacle layer from the scan and one MPPI update. Medians over ``--cycles``
+cycles; the last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ def main() -> None:
             prior,
             replace(plain, point_spacing=0.0, check_substeps=1, obstacle_radius=0.08),
         ),
-        "replan_ms_default_clearance": BaseTrajectoryPlanner(prior, replace(plain, j4=1.0)),
+        "replan_ms_default_no_clearance": BaseTrajectoryPlanner(prior, replace(plain, j4=0.0)),
         "replan_ms_thesis": BaseTrajectoryPlanner(prior, THESIS_SIZED),
     }
     results = {}
@@ -153,8 +154,8 @@ def main() -> None:
     ratios = {
         "outline_ratio_default": results["replan_ms_default"]
         / results["replan_ms_default_side_points"],
-        "clearance_ratio_default": results["replan_ms_default_clearance"]
-        / results["replan_ms_default"],
+        "clearance_ratio_default": results["replan_ms_default"]
+        / results["replan_ms_default_no_clearance"],
     }
     print(
         f"outline (the default) / side points, default tree: {ratios['outline_ratio_default']:.2f}"

@@ -169,12 +169,21 @@ SCENARIOS = {
     ),
     "OfficeLoop": dict(
         map="office_loop",
-        description="Three rooms and a corridor: in through a door, room to room through two "
-        "doors, out through a fourth, back along the corridor.",
+        description="Three rooms and a corridor: west along the corridor, in through a door, "
+        "room to room through two doors, out through a fourth, back along the corridor.",
+        # The chair starts in the corridor east of room A's door and drives 4 m west before it
+        # turns right into it, the approach of the thesis's §5.9 door (CorridorToDoor): keep
+        # to the side away from the door, then a checkpoint below it and one in it. Started
+        # 0.8 m west of the door (before this), the chair had to begin the right-angle turn
+        # into it at full lock 0.8 m from the start; following the first segment's dip to
+        # keep right, the planner began it too late in 6 of 20 runs and drove on east below
+        # the rooms. Over 20 seeds it arrived 14 times on odometry and 16 localised on that
+        # route, 20 and 20 on this one.
         checkpoints=[
-            cp(0.8, 1.1, 0.4),
-            cp(1.8, 0.8, 0.4),  # keep right before the left turn into the door
-            cp(2.7, 2.15, 0.3),
+            cp(7.0, 1.1, 0.4),
+            cp(4.2, 0.6, 0.4),  # keep left (south) before the right turn into the door
+            cp(2.7, 1.8, 0.3),  # below the door
+            cp(2.7, 2.15, 0.3),  # in the door
             cp(2.7, 3.2, 0.4),
             cp(4.8, 4.3, 0.3),
             cp(7.0, 4.3, 0.5),
@@ -182,9 +191,9 @@ SCENARIOS = {
             cp(10.4, 4.3, 0.5),
             cp(11.6, 2.15, 0.3),
             cp(11.0, 1.1, 0.5),
-            cp(4.0, 1.1, 0.5),
+            cp(8.0, 1.1, 0.5),  # the goal, 1 m short of the start: the loop is closed
         ],
-        start=[0.8, 1.1, 0.0],
+        start=[7.0, 1.1, math.pi],
         time_limit=240.0,
     ),
 }

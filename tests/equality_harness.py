@@ -9,6 +9,7 @@ the same outcome and the same number of steps; rewards, clearances and observati
     python tests/equality_harness.py --check          # compare this checkout with the reference
     python tests/equality_harness.py --write          # re-record it (only with the plain code!)
     python tests/equality_harness.py --rewrite NAME   # re-record one scenario's episodes
+    python tests/equality_harness.py --rewrite-agent NAME   # ... or one agent's
 
 The reference in ``tests/data/equality/`` was recorded by the plain code of commit 313a668
 (main before issue 14, before any optimisation) with one correction on purpose: the laser's
@@ -18,8 +19,15 @@ jump bound (``Laser._safe``) fixed so that a jump cannot pass into an occupied c
 OfficeLoop's episodes were re-recorded (``--rewrite OfficeLoop``) by the code of the commit
 that redrew its map (issue 17: room A's door from the corridor moved west, so the loop can be
 driven without a 270° turn in the room), the optimised simulator of that day: the plain code
-never ran that map. Its entries therefore pin the simulator from then on, not against the
-plain one.
+never ran that map, and again when its route was moved (issue 17: the start east of room A's
+door, so the turn into it has a run-up). Its entries therefore pin the simulator from then on,
+not against the plain one.
+
+The learned policies' episodes (ppo, sac) were re-recorded (``--rewrite-agent``) by their
+numpy actors once those ran in float64, by the optimised simulator of that day (issue 18): the
+reference had driven them by their torch models, whose float32 kernels differ between CPUs in
+the last bits, and on a CPU without AVX-512 17 of those 26 episodes drifted apart from the
+recording, some into other contacts. Their entries pin the simulator from then on.
 
 Each episode is capped at ``STEPS`` control periods so that the whole set runs in about a
 minute; the cap covers starts, turns, doors, obstacles and contacts.
@@ -94,17 +102,6 @@ def _row(obs: dict, info: dict, reward: float) -> list[float]:
     ]
 
 
-def torch_actor(agent) -> None:
-    """Drive a learned policy by its torch model, as when the reference was recorded: the numpy
-    actor that agents use now (``policy.npz``) agrees with it to float rounding only (tested in
-    test_numpy_policy.py), and a rounding difference grows over a long episode. What this
-    harness compares is the simulator."""
-    from trax_gym.rl.agent import PolicyAgent, _TorchActor, load_policy
-
-    if isinstance(agent, PolicyAgent):
-        agent.actor = _TorchActor(load_policy(agent.folder)[0])
-
-
 def first_tied_planner(prior: Prior, params):
     """The planner choosing as it did when the reference was recorded: of tied candidates the
     first in the tree's order, the feedback and the rest of the last plan only when strictly
@@ -131,15 +128,13 @@ PLANNER_PARAMS = REFERENCE / "base_trajectory.yaml"
 
 def make_reference_agent(agent_name: str, prior: Prior):
     """The agent as the reference drove: the planner with :data:`PLANNER_PARAMS` and the
-    tie-break of then (:func:`first_tied_planner`), a learned policy by its torch model
-    (:func:`torch_actor`), any other agent as registered."""
+    tie-break of then (:func:`first_tied_planner`), any other agent as registered (a learned
+    policy by its numpy actor, whose actions are the same on every CPU)."""
     if agent_name == "base-trajectory":
         from trax_gym.planner import PlannerParams
 
         return first_tied_planner(prior, PlannerParams.from_yaml(PLANNER_PARAMS))
-    agent = make_agent(agent_name, prior)
-    torch_actor(agent)
-    return agent
+    return make_agent(agent_name, prior)
 
 
 def record_episode(scenario: str, agent_name: str, index: int = 0, steps: int = STEPS) -> dict:
@@ -232,14 +227,23 @@ def main() -> int:
         action="append",
         help="re-record this scenario's episodes only, keeping the rest (its map changed)",
     )
+    parser.add_argument(
+        "--rewrite-agent",
+        metavar="AGENT",
+        action="append",
+        help="re-record this agent's episodes only, keeping the rest (the agent changed)",
+    )
     args = parser.parse_args()
-    if args.rewrite:
+    if args.rewrite or args.rewrite_agent:
         ref = load()
-        for scenario in args.rewrite:
-            for a in agents():
-                ref[f"{scenario}|{a}"] = record_episode(scenario, a, 0, STEPS)
+        scenarios, named = args.rewrite or [], args.rewrite_agent or []
+        keys = {f"{s}|{a}" for s in scenarios for a in agents()}
+        keys |= {k for k in ref if k.split("|")[1] in named}
+        for key in sorted(keys):
+            scenario, a = key.split("|")
+            ref[key] = record_episode(scenario, a, 0, STEPS)
         write(ref)
-        print(f"re-recorded {', '.join(args.rewrite)} in {REFERENCE}")
+        print(f"re-recorded {', '.join(scenarios + named)} in {REFERENCE}")
         return 0
     records = record_all()
     if args.write:

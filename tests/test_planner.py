@@ -16,10 +16,11 @@ from trax_gym.planner.planner import footprint_checkpoints, footprint_corners
 from trax_gym.planner.rollout import evaluate_candidates, footprint_hits
 from trax_gym.sim import Obstacle
 
-BLIND = PlannerParams(delay_aware=False, hard_horizon=28, preferred_margin=0.0)
+BLIND = PlannerParams(delay_aware=False, hard_horizon=28, preferred_margin=0.0, j4=0.0)
 """The tuned planner without issue 17's prediction changes (the blind prediction, the 5.6 s hard
-horizon, no preferred margin): the tests of the check, the layer and the recovery pin their
-behaviour on it, where a scene's verdicts do not depend on the prediction."""
+horizon, no preferred margin) and without the clearance term: the tests of the check, the layer
+and the recovery pin their behaviour on it, where a scene's verdicts do not depend on the
+prediction."""
 
 # -- segment switching (§5.2) ------------------------------------------------------------------
 
@@ -329,6 +330,7 @@ def test_prediction_matches_the_simulator_in_the_ideal_profile(ideal):
         n,
         0.0,
         np.zeros((1, 1)),
+        np.zeros((1, 1)),
         0.0,
         0.2,
         np.zeros((0, 2)),
@@ -532,7 +534,7 @@ def test_brush_clearance_is_the_distance_to_the_disc_and_restores_exactly():
 
 def test_the_clearance_term_prefers_the_candidate_farther_from_the_wall(trax):
     grid, path = corridor_prior(trax)  # walls at y = 0.05 and 2.95, path on y = 1.5
-    params = dataclasses.replace(PlannerParams(), j4=1.0, clearance_cap=0.4)
+    params = dataclasses.replace(PlannerParams(), j4=1.0, clearance_cap=0.4, j4_walls=True)
     planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
     thesis = BaseTrajectoryPlanner(Prior(grid, path, trax), dataclasses.replace(params, j4=0.0))
     straight = np.zeros((2, params.horizon))
@@ -553,6 +555,34 @@ def test_the_clearance_term_prefers_the_candidate_farther_from_the_wall(trax):
     layer = planner.obstacle_layer(pose, ranges)
     with_post = planner.evaluate(pose, 0.3, straight[:1], layer)[0][0]
     assert with_post < got[1] - 0.5
+
+
+def test_without_the_walls_the_clearance_term_counts_only_what_the_map_does_not_know(trax):
+    """``j4_walls`` off: passing a mapped wall closely costs nothing (a door must be passed so),
+    passing a laser return the map does not explain costs as much as with the walls."""
+    grid, path = corridor_prior(trax)
+    params = dataclasses.replace(PlannerParams(), j4=1.0, clearance_cap=0.4, j4_walls=False)
+    planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
+    walls = BaseTrajectoryPlanner(
+        Prior(grid, path, trax), dataclasses.replace(params, j4_walls=True)
+    )
+    thesis = BaseTrajectoryPlanner(Prior(grid, path, trax), dataclasses.replace(params, j4=0.0))
+    straight = np.zeros((1, params.horizon))
+    near = np.array([2.0, 0.05 + 0.5 * trax.geometry.width + 0.1, 0.0])  # 0.1 m from the wall
+    occ = planner._map_occ
+    base = thesis.evaluate(near, 0.3, straight, occ)[0][0]
+    assert planner.evaluate(near, 0.3, straight, occ)[0][0] - base == pytest.approx(1.0)
+    assert walls.evaluate(near, 0.3, straight, occ)[0][0] - base < 0.5
+    pose = np.array([2.0, 1.5, 0.0])
+    ranges = np.full(trax.laser.beams, trax.laser.max_range)
+    beam = int(np.argmin(np.abs(trax.laser.angles - (-math.pi / 3))))
+    ranges[beam - 2 : beam + 3] = 0.6  # the post of the test before, far from both walls
+    scores = []
+    for agent in (planner, walls):
+        layer = agent.obstacle_layer(pose, ranges)
+        scores.append(agent.evaluate(pose, 0.3, straight, layer)[0][0])
+    centred = thesis.evaluate(pose, 0.3, straight, occ)[0][0] + 1.0
+    assert scores[0] == pytest.approx(scores[1]) and scores[0] < centred - 0.5
 
 
 def test_unknown_cells_are_walls_to_the_planner(trax):
@@ -623,8 +653,8 @@ def test_the_resume_footprint_is_grown_by_the_margin_on_every_side(trax):
     assert np.array_equal(planner._body_resume, grown)
 
 
-@pytest.mark.parametrize("j4", [0.0, 1.0])
-def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(trax, j4):
+@pytest.mark.parametrize(("j4", "j4_walls"), [(0.0, True), (1.0, True), (1.0, False)])
+def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(trax, j4, j4_walls):
     from trax_gym.planner.planner import covering_discs
 
     rng = np.random.default_rng(4)
@@ -634,7 +664,7 @@ def test_skipping_the_points_where_the_covering_discs_are_clear_changes_nothing(
     occ[specks[:, 0], specks[:, 1]] = True  # one-cell specks, as in a SLAM map
     grid = GridMap.from_occupancy(occ, 0.05)
     path = GlobalPath.from_points([[1.0, 2.0], [14.0, 2.0]], radius=0.5)
-    params = dataclasses.replace(BLIND, point_spacing=0.05, j4=j4)
+    params = dataclasses.replace(BLIND, point_spacing=0.05, j4=j4, j4_walls=j4_walls)
     planner = BaseTrajectoryPlanner(Prior(grid, path, trax), params)
     centres, radius = covering_discs(planner._body)
     # the discs cover every checked point

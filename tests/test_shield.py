@@ -98,6 +98,10 @@ def test_the_predicted_coast_is_first_order_braking_at_the_longest_time_constant
 def test_bad_parameters_are_refused():
     with pytest.raises(ValueError, match="footprint_scale"):
         ShieldParams(footprint_scale=0.9)
+    with pytest.raises(ValueError, match="progress_distance"):
+        ShieldParams(progress_distance=0.0)
+    with pytest.raises(ValueError, match="progress_timeout"):
+        ShieldParams(progress_timeout=-1.0)
 
 
 def test_the_benchmark_runs_any_agent_shielded_and_records_the_interventions():
@@ -397,5 +401,37 @@ def test_the_shield_takes_the_place_of_a_learned_policys_brake():
     assert alone.status is Status.STOPPED and not arrived and actions[-1][0] == 0.0  # braked
     shield, _, collided, arrived = drive(
         "StraightCorridor", lambda prior: Shield(Skittish(prior), prior), seed=0
+    )
+    assert arrived and not collided and shield.status is Status.DRIVING
+
+
+class Idle(Agent):
+    """Stands still with everything clear: the shield passes every one of its stops."""
+
+    name = "idle"
+
+    def act(self, observation):
+        return np.array([0.0, 0.0], dtype=np.float32)
+
+
+def test_a_chair_that_gets_nowhere_calls_for_help_after_the_progress_timeout():
+    """Standing with nothing in the way is not what ``call_for_help_after`` catches (nothing is
+    unclear), and without the progress rule the episode would run to its time limit."""
+    params = ShieldParams(progress_timeout=5.0)
+    shield, actions, collided, arrived = drive(
+        "StraightCorridor", lambda p: Shield(Idle(p), p, params), seed=0
+    )
+    assert shield.status is Status.STOPPED and not arrived and not collided
+    hz = load_profile("trax").rates.control_hz
+    assert len(actions) == round(5.0 * hz)  # the periods it waited, then the call
+    assert shield.stats()["replaced"] == shield.stats()["stopped"] == 0  # all its stops passed
+
+
+def test_progress_along_the_path_keeps_the_shield_from_calling_for_help():
+    """A slow drive that gains the progress distance within each timeout arrives: the rule
+    counts metres along the path, not speed."""
+    params = ShieldParams(progress_timeout=4.0, progress_distance=0.5)
+    shield, _, collided, arrived = drive(
+        "StraightCorridor", lambda p: Shield(make_agent("pure-pursuit", p), p, params), seed=0
     )
     assert arrived and not collided and shield.status is Status.DRIVING

@@ -41,7 +41,9 @@ of 20 ``dagger+shield`` runs of Building255 hit it. Inside ``NAME+shield+loc`` t
 localised already and the shield trusts it (:attr:`Shield.localizer` is None).
 
 A shield that has stood the chair still for ``call_for_help_after`` seconds with nothing clear
-calls for help (:attr:`Status.STOPPED`), as the planner does; it takes the place of a learned
+calls for help (:attr:`Status.STOPPED`), as the planner does, and so does one under which the
+chair has not gained ``progress_distance`` along the path for ``progress_timeout`` seconds
+(dithering, or standing with everything clear). It takes the place of a learned
 policy's own brake, which it drops (``inner_brake``). :meth:`Shield.stats` counts the
 periods it passed, replaced and stopped.
 """
@@ -99,6 +101,14 @@ class ShieldParams:
     """Check from the map-localised pose (the module docstring); False: from the odometry pose."""
     call_for_help_after: float = 10.0
     """Seconds standing still with nothing clear before the agent's status becomes STOPPED [s]."""
+    progress_timeout: float = 30.0
+    """Seconds without ``progress_distance`` of progress along the path before the status
+    becomes STOPPED [s] (0: never): a chair that the shield keeps from colliding, but that
+    dithers at a door or stands with everything clear, gets nowhere and must call for help as
+    surely as one that stands with nothing clear. 30 s is more than any route of the suites
+    needs for 0.5 m; ``dagger+shield`` timed out in 40 % of the buildings episodes without it."""
+    progress_distance: float = 0.5
+    """[m] along the path (the arc length of the pose's projection, by the switching rules)."""
     inner_brake: bool = False
     """Keep a learned policy's own brake (:mod:`trax_gym.rl.brake`) behind the shield. Off: the
     shield answers for collisions, and the brake, trained on the policy's own unshielded
@@ -117,6 +127,10 @@ class ShieldParams:
         check(self.obstacle_memory >= 0, "obstacle_memory", self.obstacle_memory, "must be >= 0")
         check(self.mapped_distance >= 0, "mapped_distance", self.mapped_distance, "must be >= 0")
         check(self.steering_levels >= 2, "steering_levels", self.steering_levels, "must be >= 2")
+        check(self.progress_timeout >= 0, "progress_timeout", self.progress_timeout, "must be >= 0")
+        check(
+            self.progress_distance > 0, "progress_distance", self.progress_distance, "must be > 0"
+        )
 
 
 class Shield(Agent):
@@ -166,6 +180,8 @@ class Shield(Agent):
         self._memory: list[np.ndarray] = []
         self._unmapped = np.zeros((0, 2))  # remembered returns the map does not explain
         self._standing = 0
+        self._segment = 0
+        self._mark: tuple[float, int] | None = None  # (progress [m], periods since it) to beat
         self.pose: np.ndarray | None = None
         """The pose the last check started from (x, y, θ) [m, m, rad]."""
         self.passed = self.replaced = self.stopped = 0
@@ -188,6 +204,9 @@ class Shield(Agent):
             self.status = self.inner.status
             return self._send(proposed)
         pose = self._pose(observation)
+        if self._no_progress(pose):
+            self.status = Status.STOPPED
+            return self._override(self._stop())
         v, kappa = (float(x) for x in observation["velocity"])
         phi = self._steering_angle(v, kappa)
         v = self._speed_bound(v)
@@ -215,7 +234,7 @@ class Shield(Agent):
             self._standing += 1
             if self._standing * self._period >= self.params.call_for_help_after:
                 self.status = Status.STOPPED
-        return self._override(np.array([0.0, self._sent[-1] if self._sent else 0.0]))
+        return self._override(self._stop())
 
     def _override(self, action: np.ndarray) -> np.ndarray:
         """Send ``action`` in place of the inner agent's, and tell an agent that models its own
@@ -223,6 +242,24 @@ class Shield(Agent):
         if hasattr(self.inner, "overridden"):
             self.inner.overridden(action)
         return self._send(action)
+
+    def _stop(self) -> np.ndarray:
+        """Neutral speed, the wheels held where the last command sent them."""
+        return np.array([0.0, self._sent[-1] if self._sent else 0.0])
+
+    def _no_progress(self, pose: np.ndarray) -> bool:
+        """Whether ``progress_timeout`` has passed since the chair last gained
+        ``progress_distance`` along the path (counted in control periods)."""
+        if self.params.progress_timeout <= 0:
+            return False
+        path = self.prior.path
+        self._segment = path.switch_segment(self._segment, pose[:2])
+        progress = path.arc_length(self._segment, pose[:2])
+        if self._mark is None or progress >= self._mark[0] + self.params.progress_distance:
+            self._mark = (progress, 0)
+            return False
+        self._mark = (self._mark[0], self._mark[1] + 1)
+        return self._mark[1] * self._period >= self.params.progress_timeout
 
     def _pose(self, observation: dict[str, np.ndarray]) -> np.ndarray:
         if self.localizer is None:

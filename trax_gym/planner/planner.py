@@ -198,20 +198,30 @@ class BaseTrajectoryPlanner(Agent):
         self._field_cap = p.clearance_cap
         if p.point_spacing > 0:
             # the field is exact to its cells' size; a marked return reaches a cell further
-            error = 2.0 * grid.resolution + (p.clearance_cap if p.j4 > 0 else 0.0)
+            # (J4's points are skipped where the discs read clearance_cap more, in J4's field)
+            error = 2.0 * grid.resolution
+            j4_cap = p.clearance_cap if p.j4 > 0 else 0.0
             self._discs, r = covering_discs(
                 self._map_outlines[0] if len(self._map_outlines[0]) else self._body
             )
             _, r_resume = covering_discs(self._body_resume)
             _, r_margin = covering_discs(self._body_margin)
             self._disc_clear = (r + error, r_resume + error, r_margin + error)
-            self._field_cap = max(p.clearance_cap, r_resume + error, r_margin + error)
+            self._field_cap = max(
+                p.clearance_cap, r_resume + error + j4_cap, r_margin + error + j4_cap
+            )
         self._clear_base = np.zeros((1, 1), dtype=np.float32)
         if self._use_field:
             base = np.minimum(grid.clearance_field - p.map_margin, self._field_cap)
             self._clear_base = np.ascontiguousarray(np.maximum(base, 0.0), dtype=np.float32)
         self.clearance = self._clear_base.copy()
         """The clearance field [m] of the last replanning (map and laser layer, capped)."""
+        # J4's field: the clearance itself, or (j4_walls off) the laser layer's alone
+        self._j4_base, self.j4_clearance = self._clear_base, self.clearance
+        if p.j4 > 0 and not p.j4_walls:
+            self._j4_base = np.full_like(self._clear_base, self._field_cap)
+            self.j4_clearance = self._j4_base.copy()
+        """The clearance field [m] J4 reads (``clearance`` itself unless ``j4_walls`` is off)."""
         self._brushed = np.empty((0, 2))
         path = prior.path
         self._path_args = (path.frames, path.circles, np.asarray(path.theta_ref))
@@ -233,6 +243,8 @@ class BaseTrajectoryPlanner(Agent):
         self._memory: list[np.ndarray] = []
         self.layer: np.ndarray | None = None
         self.clearance[:] = self._clear_base
+        if self.j4_clearance is not self.clearance:
+            self.j4_clearance[:] = self._j4_base
         self._brushed = np.empty((0, 2))
         self._sent = np.zeros(max(self._delays))  # angles commanded, last control periods
         self.waited: int | None = None
@@ -348,18 +360,22 @@ class BaseTrajectoryPlanner(Agent):
             points = np.concatenate(self._memory)
         occ = self._map_occ.copy()
         mark_obstacles(occ, *self._grid_args, points[:, 0], points[:, 1], p.obstacle_radius)
-        if self._use_field:  # the clearance field: undo the last brush, brush these points
-            for xy, restore in ((self._brushed, True), (points, False)):
-                brush_clearance(
-                    self.clearance,
-                    self._clear_base,
-                    *self._grid_args,
-                    np.ascontiguousarray(xy[:, 0]),
-                    np.ascontiguousarray(xy[:, 1]),
-                    p.obstacle_radius,
-                    self._field_cap,
-                    restore,
-                )
+        if self._use_field:  # the clearance fields: undo the last brush, brush these points
+            fields = [(self.clearance, self._clear_base)]
+            if self.j4_clearance is not self.clearance:
+                fields.append((self.j4_clearance, self._j4_base))
+            for field, base in fields:
+                for xy, restore in ((self._brushed, True), (points, False)):
+                    brush_clearance(
+                        field,
+                        base,
+                        *self._grid_args,
+                        np.ascontiguousarray(xy[:, 0]),
+                        np.ascontiguousarray(xy[:, 1]),
+                        p.obstacle_radius,
+                        self._field_cap,
+                        restore,
+                    )
             self._brushed = points
         return occ
 
@@ -401,6 +417,7 @@ class BaseTrajectoryPlanner(Agent):
             self.hard_steps,
             p.tail_penalty,
             self.clearance,
+            self.j4_clearance,
             p.j4,
             p.clearance_cap,
             self._discs,

@@ -118,6 +118,7 @@ def footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, t
 def _footprint_check(
     occ,
     clear,
+    j4_field,
     resolution,
     ox,
     oy,
@@ -129,6 +130,7 @@ def _footprint_check(
     map_occ,
     discs,
     disc_clear,
+    j4_disc_clear,
     with_j4,
     x,
     y,
@@ -137,29 +139,39 @@ def _footprint_check(
 ):
     """(hit, d_min): whether the footprint at pose (x, y, θ) touches an occupied cell (or leaves
     the grid; :func:`footprint_hits`) or ``map_outline`` touches one of ``map_occ``, and
-    ``d_min`` lowered to the points' least clearance when ``with_j4``; the check is skipped
-    where every covering disc reads at least ``disc_clear`` (see :func:`evaluate_candidates`)."""
+    ``d_min`` lowered to the points' least clearance in ``j4_field`` when ``with_j4``. The
+    collision check is skipped where every covering disc reads at least ``disc_clear`` in
+    ``clear``, and the points' J4 where every disc reads at least ``j4_disc_clear`` in
+    ``j4_field`` (see :func:`evaluate_candidates`)."""
     ct, st = math.cos(th), math.sin(th)
-    free = discs.shape[0] > 0
-    for q in range(discs.shape[0]):
+    n = discs.shape[0]
+    free = n > 0  # no collision possible
+    j4_free = n > 0 or not with_j4  # every point at least clear_cap from what J4 counts
+    for q in range(n):
+        if not free and (not with_j4 or not j4_free):
+            break
         qx, qy = discs[q, 0], discs[q, 1]
         qx, qy = x + ct * qx - st * qy, y + st * qx + ct * qy
-        if cell_value(clear, resolution, ox, oy, cos_m, sin_m, qx, qy, 0.0) < disc_clear:
+        if free and cell_value(clear, resolution, ox, oy, cos_m, sin_m, qx, qy, 0.0) < disc_clear:
             free = False
-            break
-    if free:
-        return False, d_min
-    if footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, th):
-        return True, d_min
-    if map_outline.shape[0] > 0 and footprint_hits(
-        map_occ, resolution, ox, oy, cos_m, sin_m, body, map_outline, x, y, th
-    ):
-        return True, d_min
-    if with_j4:
+        if (
+            with_j4
+            and j4_free
+            and cell_value(j4_field, resolution, ox, oy, cos_m, sin_m, qx, qy, 0.0) < j4_disc_clear
+        ):
+            j4_free = False
+    if not free:
+        if footprint_hits(occ, resolution, ox, oy, cos_m, sin_m, body, outline, x, y, th):
+            return True, d_min
+        if map_outline.shape[0] > 0 and footprint_hits(
+            map_occ, resolution, ox, oy, cos_m, sin_m, body, map_outline, x, y, th
+        ):
+            return True, d_min
+    if not j4_free:
         for p in range(body.shape[0]):
             bx, by = body[p, 0], body[p, 1]
             px, py = x + ct * bx - st * by, y + st * bx + ct * by
-            d_min = min(d_min, cell_value(clear, resolution, ox, oy, cos_m, sin_m, px, py, 0.0))
+            d_min = min(d_min, cell_value(j4_field, resolution, ox, oy, cos_m, sin_m, px, py, 0.0))
     return False, d_min
 
 
@@ -193,6 +205,7 @@ def evaluate_candidates(
     hard_steps,
     tail_penalty,
     clear,
+    j4_field,
     j4,
     clear_cap,
     discs,
@@ -216,19 +229,23 @@ def evaluate_candidates(
     current segment; criterion weights. A predicted collision within the first ``hard_steps``
     steps is fatal (C = −∞); a later one ends the rollout there at a cost of ``tail_penalty``
     times the unplayed fraction of the horizon (the thesis's C = −∞ everywhere is hard_steps =
-    N). Σ|Δl| of a shortened rollout is scaled to N steps. With j4 > 0, ``clear`` [rows, cols]
-    (the grid's shape, clearance [m] per cell, 0 off the grid) gives each candidate the
-    clearance term j4 · min(d_min, clear_cap) / clear_cap. ``discs`` [D, 2] (body frame) are the
-    centres of discs that cover the footprint points: at a pose where ``clear`` reads at least
-    ``disc_clear`` at every disc centre (the discs' radius plus the field's error, plus
-    clear_cap with j4 > 0) the footprint is not checked — nothing is near it — which gives the
-    same verdicts, and the same J4, as checking it. Pass D = 0 to check at every pose, and with
-    j4 = 0 too, ``clear`` is not read (pass any 2-D array). The footprint is checked at
-    ``substeps`` poses along each step (its end and, for more than 1, evenly before it): a
-    corner that moves several centimetres a step can cut a wall's corner between two poses. A
-    rollout that enters the goal circle ends there (S = 1). Writes score [C] (−inf on a
-    predicted collision), collided [C], end_pose [C, 3], switched [C]; poses [C, N, 3] receives
-    the predicted poses when it has C rows (pass an empty array to skip).
+    N). Σ|Δl| of a shortened rollout is scaled to N steps. ``clear`` [rows, cols] (the grid's
+    shape, clearance [m] per cell to the map and the laser's returns, 0 off the grid) and, with
+    j4 > 0, ``j4_field`` (the same shape: the clearance J4 counts, ``clear`` itself or one that
+    reads no nearer than it anywhere) give each candidate the clearance term j4 · min(d_min,
+    clear_cap) / clear_cap, d_min the least ``j4_field`` under its footprint's points. ``discs``
+    [D, 2] (body frame) are the centres of discs that cover the footprint points: at a pose
+    where ``clear`` reads at least ``disc_clear`` at every disc centre (the discs' radius plus
+    the field's error) the footprint is not checked for a collision — nothing is near it — and
+    where ``j4_field`` reads at least ``disc_clear`` + clear_cap at each, its points' J4 is not
+    read either, which gives the same verdicts, and the same J4, as checking it. Pass D = 0 to
+    check at every pose, and with j4 = 0 too, ``clear`` and ``j4_field`` are not read (pass any
+    2-D arrays). The footprint is checked at ``substeps`` poses along each step (its end and,
+    for more than 1, evenly before it): a corner that moves several centimetres a step can cut a
+    wall's corner between two poses. A rollout that enters the goal circle ends there (S = 1).
+    Writes score [C] (−inf on a predicted collision), collided [C], end_pose [C, 3], switched
+    [C]; poses [C, N, 3] receives the predicted poses when it has C rows (pass an empty array to
+    skip).
 
     Candidates whose tan φ begin like the candidate's before them (the tree, in its
     lexicographic order) share those steps: the rollout resumes from the state the one before
@@ -286,6 +303,7 @@ def evaluate_candidates(
                 hit, d_min = _footprint_check(
                     occ,
                     clear,
+                    j4_field,
                     resolution,
                     ox,
                     oy,
@@ -297,6 +315,7 @@ def evaluate_candidates(
                     map_occ,
                     discs,
                     disc_clear,
+                    disc_clear + clear_cap,
                     j4 > 0.0,
                     xs,
                     ys,

@@ -4,8 +4,13 @@ A chair's small computer runs ``trax-gym drive --agent policy:DIR`` with the cor
 the actor that the learned policies use at test time (the mean action of PPO's Gaussian, the
 tanh-squashed mean of SAC's) is exported from the stable-baselines3 model into ``policy.npz``
 beside ``model.zip``: the weights of each linear layer, its activation, and the output transform.
-The forward pass is the same arithmetic in float32, so its actions match the torch policy's to
-float rounding (the tests hold them to 1e-5 on recorded observations).
+The forward pass runs in float64 and rounds its result to float32: its actions match the torch
+policy's to float rounding (the tests hold them to 1e-5 on recorded observations), and they are
+the same on every CPU. In float32 they were not: the BLAS library picks its matrix kernels by
+the CPU (AVX-512, AVX2, SSE) and numpy its tanh, and their last bits differ; a last bit of
+difference in a command grows over an episode into another contact with a wall, so a seeded
+episode recorded on one machine did not replay on another. Float64's differences are some
+10⁻¹⁶, far below float32's rounding of the result.
 
 What is exported, per algorithm (SB3's ``MlpPolicy`` over a flat Box observation only):
 
@@ -24,7 +29,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +41,7 @@ VERSION = 1
 
 
 def _relu(x: np.ndarray) -> np.ndarray:
-    return np.maximum(x, np.float32(0.0))
+    return np.maximum(x, 0.0)
 
 
 def _identity(x: np.ndarray) -> np.ndarray:
@@ -70,23 +75,38 @@ class NumpyPolicy:
     high: np.ndarray
     """The model's action box (float32)."""
 
+    _wide: tuple[tuple[np.ndarray, np.ndarray], ...] = field(init=False, repr=False)
+    """(weights transposed, biases) per layer in float64, for the forward pass."""
+    _box: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+    """(low, high) in float64."""
+
+    def __post_init__(self) -> None:
+        wide = tuple(
+            (w.astype(np.float64).T, b.astype(np.float64))
+            for w, b in zip(self.weights, self.biases)
+        )
+        object.__setattr__(self, "_wide", wide)
+        object.__setattr__(
+            self, "_box", (self.low.astype(np.float64), self.high.astype(np.float64))
+        )
+
     def network(self, observation: np.ndarray) -> np.ndarray:
         """The last layer's output before the output transform (PPO's Gaussian mean, SAC's
-        pre-tanh mean), for one observation or a batch on the leading axis."""
-        x = np.asarray(observation, dtype=np.float32)
-        for w, b, act in zip(self.weights, self.biases, self.activations):
-            x = _ACTIVATIONS[act](x @ w.T + b)
+        pre-tanh mean), in float64, for one observation or a batch on the leading axis."""
+        x = np.asarray(observation, dtype=np.float32).astype(np.float64)
+        for (w_t, b), act in zip(self._wide, self.activations):
+            x = _ACTIVATIONS[act](x @ w_t + b)
         return x
 
     def predict(self, observation: np.ndarray) -> np.ndarray:
         """The deterministic action for one observation (or a batch on the leading axis)."""
         x = self.network(observation)
         if self.output == "sigmoid":
-            half = np.float32(0.5)  # the logistic function, without exp's overflow
-            return (half + half * np.tanh(half * x)).astype(np.float32)
+            return (0.5 + 0.5 * np.tanh(0.5 * x)).astype(np.float32)  # no exp to overflow
+        low, high = self._box
         if self.output == "tanh":
-            x = self.low + np.float32(0.5) * (np.tanh(x) + np.float32(1.0)) * (self.high - self.low)
-        return np.clip(x, self.low, self.high).astype(np.float32)
+            x = low + 0.5 * (np.tanh(x) + 1.0) * (high - low)
+        return np.clip(x, low, high).astype(np.float32)
 
     def save(self, path: str | Path) -> Path:
         path = Path(path)
