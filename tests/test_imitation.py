@@ -218,3 +218,68 @@ def test_a_damaged_episode_file_is_named_with_what_to_do(tmp_path):
     (folder / "ep_0001.npz").write_bytes(b"PK\x03\x04 torn")  # cut off mid-write by a crash
     with pytest.raises(ValueError, match=r"ep_0001.npz: damaged episode file .*--resume"):
         _load_records(tmp_path / "data")
+
+
+def test_a_localised_run_trains_on_the_pose_its_policy_drives_on(tmp_path):
+    """``localized``: the learning env's observation (what the planner labels and the learner
+    learns from) is, period by period, the one the policy agent computes from the chair's raw
+    observation, alone (its card says ``localized``) or inside ``+loc``; and it is not
+    odometry's."""
+    from trax_gym.rl.envs import make_learning_env
+
+    demo = collect_episode("StraightCorridor", 1, {**PLAIN, "time_limit": 2.0})
+    path, _ = _student(tmp_path, demo["observations"], demo["labels"], epochs=1)
+    folder = tmp_path / "policy"
+    folder.mkdir()
+    path.rename(folder / "policy.npz")
+    card = {"algo": "dagger", "observation": "v2", "action_low": LOW.tolist()}
+    card |= {"action_high": HIGH.tolist(), "localized": True}
+    (folder / "policy.yaml").write_text(yaml.safe_dump(card))
+    action = np.array([0.5, 0.2], dtype=np.float32)  # u1 0.15, u2 0.03: a slow left arc
+
+    def learning(localized):
+        env = make_learning_env("StraightCorridor", observation="v2", localized=localized)
+        xs = [env.reset(seed=4)[0]]
+        for _ in range(25):
+            xs.append(env.step(action)[0])
+        env.close()
+        return np.array(xs[:-1])
+
+    def agent_sees(name):
+        env = gym.make("trax_gym/StraightCorridor-v0")
+        obs, _ = env.reset(seed=4)
+        agent = make_agent(name, Prior.from_scenario(env.unwrapped.scenario))
+        policy = agent.inner if name.endswith("+loc") else agent
+        seen = []
+
+        class Recorder:
+            def predict(self, x):
+                seen.append(x)
+                return action
+
+        policy.actor = Recorder()
+        agent.reset()
+        for _ in range(25):
+            obs, *_ = env.step(agent.predict(obs)[0])
+        env.close()
+        return policy, np.array(seen)
+
+    trained = learning(localized=True)
+    alone, seen = agent_sees(f"policy:{folder}")
+    assert alone.localized is not None and alone.parameters()["localized"] is True
+    np.testing.assert_allclose(seen, trained, atol=1e-6)
+    inner, seen_inside = agent_sees(f"policy:{folder}+loc")
+    assert inner.localized is None  # the outer +loc localises, once
+    np.testing.assert_allclose(seen_inside, trained, atol=1e-6)
+    odometry = learning(localized=False)
+    assert np.abs(odometry - trained).max() > 1e-4  # the localised pose is not odometry's
+    np.testing.assert_array_equal(odometry[:, :19], trained[:, :19])  # the laser sectors are
+
+    card["localized"] = "yes"
+    (folder / "policy.yaml").write_text(yaml.safe_dump(card))
+    with pytest.raises(ValueError, match="'localized' must be true or false"):
+        make_agent(f"policy:{folder}", alone.prior)
+    with pytest.raises(ConfigError, match="localized"):
+        ImitationConfig(target=("LTurn",), localized="yes")  # type: ignore[arg-type]
+    assert resolve_config(["buildings-train"]).localized
+    assert not resolve_config(["LTurn"]).localized

@@ -28,7 +28,9 @@ def no_network(monkeypatch):
 @pytest.mark.parametrize("name", SHIPPED)
 def test_a_shipped_policy_loads_offline_and_drives_the_straight_corridor(name, no_network):
     card = read_policy_card(shipped_policy(name))
-    assert card["algo"] == name and card["observation"] == ("v2" if name == "dagger" else "v1")
+    algo = name.removesuffix("-loc")  # dagger-loc: DAgger on the map-localised pose
+    assert card["algo"] == algo and card["observation"] == ("v2" if algo == "dagger" else "v1")
+    assert card.get("localized", False) == name.endswith("-loc")
     assert card["command"].startswith("trax-gym train") and card["wall_seconds"] > 0
     record = run_episode("StraightCorridor", name, 0)
     assert record.outcome == "success", record.outcome

@@ -5,6 +5,9 @@ default:
   observation: v2                 # v1 + the last second of commands and 4 frames of motion: the
                                   # planner's command depends on where the wheels are going, which
                                   # the steering delay and slew hide from v1's last command
+  localized: false                # the pose of the observation: odometry's (false) or the
+                                  # map-localised one (trax_gym.agents.localized), for the planner
+                                  # and the learner alike
   action_low: [0.0, -0.15]        # the box of the other policies; the planner drives u1 = 0.15
   action_high: [0.20, 0.15]       # and u2 within [-0.11, 0.09] on the buildings, all inside it
   net_arch: [256, 256]            # 58 inputs; a route is a sequence of sharp decisions (door
@@ -37,6 +40,11 @@ default:
 
 # The buildings train split: every world once per iteration.
 buildings-train:
+  localized: true                 # the planner finishes 96 % of the test split's feasible worlds
+                                  # localised, 86 % on odometry; the policy trained on odometry
+                                  # collided where drift put a door 0.17 m off (docs/rl.md)
+  brake_rollouts: 12              # localised, a rollout costs about twice as much (24 per world
+                                  # would take 25 min here); 12 per world, 3,000 rollouts
   randomise:                      # off: the planner, planning with the nominal profile, stops at
     enabled: false                # the last door of most randomised episodes (3 of 12 sampled
                                   # train worlds succeed, 19 of 24 without), so its labels would

@@ -46,40 +46,28 @@ def path_features(path: GlobalPath, pose, segment: int) -> np.ndarray:
     )
 
 
-class Localized(Agent):
-    """Any agent driving on the localised pose (the module's wrapper)."""
+class LocalizedPose:
+    """The observation with its pose localised: ``pose`` replaced by the map-localised pose and
+    ``path`` computed again from it, on a segment that follows the switching rules (§5.2) on
+    that pose; laser and velocity pass unchanged. One per episode stream: :meth:`reset` before
+    each episode. The wrapper below, a learned policy whose card says ``localized``
+    (:class:`~trax_gym.rl.agent.PolicyAgent`) and the learning env that trains such a policy
+    (:func:`~trax_gym.rl.envs.make_learning_env`) all see the chair through this one class."""
 
-    def __init__(self, inner: Agent, prior: Prior, params: LocalizerParams | None = None):
-        super().__init__(prior)
-        self.inner = inner
-        self.name = f"{inner.name}+loc"
+    def __init__(self, prior: Prior, params: LocalizerParams | None = None):
+        self.prior = prior
         self.localizer = MapLocalizer(params)
         self.reset()
 
     def reset(self) -> None:
-        super().reset()
-        self.inner.reset()
         self._started = False
         self.segment = 0
         self.pose: np.ndarray | None = None
         """The last localised pose (x, y, θ) [m, m, rad]."""
         self.unused = 0
+        """Periods whose scan matched too few returns to correct the pose (odometry alone)."""
 
-    def parameters(self) -> dict[str, Any]:
-        return {
-            "inner": self.inner.name,
-            **self.inner.parameters(),
-            "localization": self.localizer.parameters(),
-        }
-
-    def stats(self) -> dict[str, int]:
-        """The inner agent's counts and ``scans_unused``: periods whose scan matched too few
-        returns to correct the pose (odometry alone)."""
-        inner = self.inner.stats() if hasattr(self.inner, "stats") else {}
-        return {**inner, "scans_unused": self.unused}
-
-    def localize(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """The observation as the inner agent sees it: localised ``pose`` and ``path``."""
+    def __call__(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         if not self._started:
             self.localizer.reset(self.prior, observation["pose"])
             self._started = True
@@ -94,6 +82,52 @@ class Localized(Agent):
             "pose": pose.astype(np.float32),
             "path": path_features(path, pose, self.segment).astype(np.float32),
         }
+
+
+class Localized(Agent):
+    """Any agent driving on the localised pose (the module's wrapper)."""
+
+    def __init__(self, inner: Agent, prior: Prior, params: LocalizerParams | None = None):
+        super().__init__(prior)
+        self.inner = inner
+        self.name = f"{inner.name}+loc"
+        self.localized = LocalizedPose(prior, params)
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        self.inner.reset()
+        self.localized.reset()
+
+    @property
+    def localizer(self) -> MapLocalizer:
+        return self.localized.localizer
+
+    @property
+    def pose(self) -> np.ndarray | None:
+        """The last localised pose (x, y, θ) [m, m, rad]."""
+        return self.localized.pose
+
+    @property
+    def segment(self) -> int:
+        return self.localized.segment
+
+    def parameters(self) -> dict[str, Any]:
+        return {
+            "inner": self.inner.name,
+            **self.inner.parameters(),
+            "localization": self.localizer.parameters(),
+        }
+
+    def stats(self) -> dict[str, int]:
+        """The inner agent's counts and ``scans_unused``: periods whose scan matched too few
+        returns to correct the pose (odometry alone)."""
+        inner = self.inner.stats() if hasattr(self.inner, "stats") else {}
+        return {**inner, "scans_unused": self.localized.unused}
+
+    def localize(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The observation as the inner agent sees it: localised ``pose`` and ``path``."""
+        return self.localized(observation)
 
     def overridden(self, command) -> None:
         """A wrapper outside sent ``command`` instead: passed on to an inner agent that models

@@ -77,10 +77,16 @@ def make_agent(name: str, prior: Prior) -> Agent:
     if name.endswith(LOCALIZED):
         from trax_gym.agents.localized import Localized
         from trax_gym.agents.shield import Shield
+        from trax_gym.rl.agent import PolicyAgent
 
         inner = make_agent(name.removesuffix(LOCALIZED), prior)
-        if isinstance(inner, Shield):  # the pose it is given is localised already
-            inner.localizer = None
+        agent: Agent | None = inner
+        while agent is not None:  # the pose they are given is localised already
+            if isinstance(agent, Shield):
+                agent.localizer = None
+            if isinstance(agent, PolicyAgent):  # one that learned on the localised pose
+                agent.localized = None
+            agent = getattr(agent, "inner", None)
         return Localized(inner, prior)
     if name.startswith("policy:"):
         from trax_gym.rl.agent import PolicyAgent

@@ -21,6 +21,7 @@ import numpy as np
 import yaml
 
 from trax_gym.agents.base import Agent, Prior, Status
+from trax_gym.agents.localized import LocalizedPose
 from trax_gym.extras import require
 from trax_gym.resources import data_dir
 from trax_gym.rl.brake import Brake, load_brake
@@ -33,7 +34,9 @@ from trax_gym.rl.numpy_policy import (
 )
 from trax_gym.rl.observation import LearningObservation
 
-SHIPPED = ("ppo", "sac", "dagger")
+SHIPPED = ("ppo", "sac", "dagger", "dagger-loc")
+"""The shipped policies (``baselines/policies/<name>/``); ``dagger-loc`` is DAgger trained and
+driven on the map-localised pose (its card says ``localized``)."""
 ALGOS = ("ppo", "sac", "dagger")
 """How a policy was trained (a card's ``algo``); :func:`algo_class` gives its model class."""
 POLICY_FILE = "policy.yaml"
@@ -57,6 +60,10 @@ def read_policy_card(folder: str | Path) -> dict[str, Any]:
     for key in ("algo", "observation", "action_low", "action_high"):
         if key not in card:
             raise ValueError(f"{card_path}: field {key!r} is missing")
+    if not isinstance(card.get("localized", False), bool):
+        raise ValueError(
+            f"{card_path}: field 'localized' must be true or false (got {card['localized']!r})"
+        )
     if card["algo"] not in ALGOS:
         raise ValueError(
             f"{card_path}: field 'algo' must be one of {', '.join(ALGOS)} (got {card['algo']!r})"
@@ -138,14 +145,24 @@ class PolicyAgent(Agent):
         self.high = np.asarray(self.card["action_high"], dtype=np.float64)
         self.features = LearningObservation(prior, self.low, self.high, self.card["observation"])
         self.brake = load_brake_cached(self.folder)
+        self.localized: LocalizedPose | None = None
+        """Where the card says ``localized`` (the policy learned on the map-localised pose):
+        the pose it drives on; None drives on the observation's pose (odometry, or a pose an
+        outer ``+loc`` localised already: :func:`~trax_gym.agents.registry.make_agent`)."""
+        if self.card.get("localized", False):
+            self.localized = LocalizedPose(prior)
 
     def reset(self) -> None:
         super().reset()
         self.features.reset()
         if self.brake is not None:
             self.brake.reset()
+        if self.localized is not None:
+            self.localized.reset()
 
     def act(self, observation: dict[str, np.ndarray]) -> np.ndarray:
+        if self.localized is not None:
+            observation = self.localized(observation)
         x = self.features(observation)
         action = self.actor.predict(x)
         command = to_chair_action(action, self.low, self.high)
@@ -167,12 +184,24 @@ class PolicyAgent(Agent):
         self.brake = None
 
     def stats(self) -> dict[str, int]:
-        """With a brake: ``braked`` (1 if the brake stopped the chair this episode, else 0)."""
-        return {} if self.brake is None else {"braked": int(self.brake.braking)}
+        """With a brake: ``braked`` (1 if the brake stopped the chair this episode, else 0);
+        localised: ``scans_unused`` (as :class:`~trax_gym.agents.localized.Localized`'s)."""
+        counts = {} if self.brake is None else {"braked": int(self.brake.braking)}
+        if self.localized is not None:
+            counts["scans_unused"] = self.localized.unused
+        return counts
 
     def parameters(self) -> dict[str, Any]:
         card = self.card
-        keep = ("algo", "observation", "action_low", "action_high", "target", "timesteps")
+        keep = (
+            "algo",
+            "observation",
+            "localized",
+            "action_low",
+            "action_high",
+            "target",
+            "timesteps",
+        )
         runs_on = "numpy" if isinstance(self.actor, NumpyPolicy) else "torch"
         brake = None if self.brake is None else {"threshold": self.brake.threshold}
         return {

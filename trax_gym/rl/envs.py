@@ -35,6 +35,7 @@ import numpy as np
 from gymnasium import spaces
 
 from trax_gym.agents.base import Prior
+from trax_gym.agents.localized import LocalizedPose
 from trax_gym.rl.observation import LearningObservation, check_action_box
 
 DEFAULT_ACTION_LOW = (0.0, -0.15)
@@ -127,6 +128,25 @@ def _pool_key(scenario: str, settings: dict[str, Any], pool: str) -> str:
     return json.dumps([pool, scenario, settings], sort_keys=True, default=str)
 
 
+class LocalizedObservation(gym.Wrapper):
+    """A TraxEnv's observation with the map-localised pose and the path features of it
+    (:class:`~trax_gym.agents.localized.LocalizedPose`, from the observation and the nominal
+    prior only): what a policy whose card says ``localized`` sees at test time."""
+
+    def __init__(self, env: gym.Env):
+        super().__init__(env)
+        self.localized = LocalizedPose(Prior.from_scenario(env.unwrapped.scenario))  # type: ignore[attr-defined]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        self.localized.reset()
+        return self.localized(obs), info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self.localized(obs), reward, terminated, truncated, info
+
+
 def make_learning_env(
     scenario: str,
     *,
@@ -134,14 +154,18 @@ def make_learning_env(
     action_high: Sequence[float] = DEFAULT_ACTION_HIGH,
     observation: str = "v1",
     randomise: dict[str, Any] | None = None,
+    localized: bool = False,
 ) -> LearningEnv:
     """A new learning env on ``scenario``; ``randomise`` (a :class:`~trax_gym.rl.randomise.
-    Randomisation` mapping) draws a chair per episode where it is enabled."""
+    Randomisation` mapping) draws a chair per episode where it is enabled; ``localized``: the
+    observation's pose is the map-localised one (:class:`LocalizedObservation`)."""
     env = make_trax_env(scenario)
     if randomise and randomise.get("enabled"):
         from trax_gym.rl.randomise import DomainRandomisation
 
         env = DomainRandomisation(env, randomise)
+    if localized:
+        env = LocalizedObservation(env)
     return LearningEnv(env, action_low, action_high, observation)
 
 

@@ -77,6 +77,10 @@ class ImitationConfig:
     """Scenario names or files and sets (``buildings-train``), see trax_gym.rl.targets."""
     seed: int = 0
     observation: str = "v2"
+    localized: bool = False
+    """The planner and the learner see the map-localised pose (:mod:`trax_gym.agents.localized`)
+    instead of odometry's, in every episode of the run; the card says so and the policy agent
+    localises itself."""
     action_low: tuple[float, float] = (0.0, -0.15)
     action_high: tuple[float, float] = (0.20, 0.15)
     net_arch: tuple[int, ...] = (256, 256)
@@ -122,6 +126,8 @@ class ImitationConfig:
             raise ConfigError(
                 "the test split is for evaluation only", field="target", value=list(self.target)
             )
+        if not isinstance(self.localized, bool):
+            raise ConfigError("must be true or false", field="localized", value=self.localized)
         if not isinstance(self.brake_rollouts, int) or self.brake_rollouts < 0:
             raise ConfigError(
                 "must be 0 (no brake) or more", field="brake_rollouts", value=self.brake_rollouts
@@ -187,6 +193,7 @@ class ImitationConfig:
         """What an episode worker needs of the configuration (plain values)."""
         return {
             "observation": self.observation,
+            "localized": self.localized,
             "action_low": list(self.action_low),
             "action_high": list(self.action_high),
             "noise_std": self.noise_std,
@@ -259,8 +266,9 @@ def collect_episode(
         action_high=tuple(high),
         observation=settings["observation"],
         randomise=settings["randomise"],
+        localized=settings.get("localized", False),
     )
-    env: Any = learning.env  # the TraxEnv (randomised); the features are kept here
+    env: Any = learning.env  # the TraxEnv (randomised, localised); the features are kept here
     features = learning.features
     policy = _student(student)
     rng = np.random.default_rng([int(seed), 0xDA66])
@@ -356,6 +364,7 @@ def rollout_policy(
         action_high=tuple(settings["action_high"]),
         observation=settings["observation"],
         randomise=randomise,
+        localized=settings.get("localized", False),
     )
     policy = _student(student)
     trax: Any = env.unwrapped
@@ -677,8 +686,9 @@ def train_imitation(
     _write_yaml(run_file, record)
     card = {
         "algo": "dagger",
-        "expert": EXPERT,
+        "expert": EXPERT + ("+loc" if config.localized else ""),
         "observation": config.observation,
+        "localized": config.localized,
         "action_low": list(config.action_low),
         "action_high": list(config.action_high),
         "target": list(config.target),
