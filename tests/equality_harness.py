@@ -27,7 +27,9 @@ The learned policies' episodes (ppo, sac) were re-recorded (``--rewrite-agent``)
 numpy actors once those ran in float64, by the optimised simulator of that day (issue 18): the
 reference had driven them by their torch models, whose float32 kernels differ between CPUs in
 the last bits, and on a CPU without AVX-512 17 of those 26 episodes drifted apart from the
-recording, some into other contacts. Their entries pin the simulator from then on.
+recording, some into other contacts. Their entries pin the simulator from then on. MPPI's
+episodes (:data:`PINNED_AGENTS`) were added the same way once its weighted mean was computed in
+one order on every CPU.
 
 Each episode is capped at ``STEPS`` control periods so that the whole set runs in about a
 minute; the cap covers starts, turns, doors, obstacles and contacts.
@@ -77,14 +79,20 @@ COLUMNS = (
 
 RECORDED_AGENTS = ("base-trajectory", "dwa", "ppo", "pure-pursuit", "sac", "stanley")
 """The agents the plain reference was recorded with (the planner, the trackers, the shipped
-policies); agents added later (mppi) postdate the plain simulator and are not in it."""
+policies)."""
+PINNED_AGENTS = ("mppi",)
+"""Agents added later, recorded by the optimised simulator of their day (``--rewrite-agent``):
+their entries pin the simulator and the agent from then on, and that the episodes are the same
+on every CPU (MPPI's weighted mean once went through numpy's SIMD ``exp`` and BLAS, whose
+kernels the CPU picks)."""
 
 
 def agents() -> list[str]:
     """The benchmark agents of the reference (each still registered)."""
     register_defaults()
-    assert set(RECORDED_AGENTS) <= set(AGENTS), sorted(AGENTS)
-    return list(RECORDED_AGENTS)
+    names = RECORDED_AGENTS + PINNED_AGENTS
+    assert set(names) <= set(AGENTS), sorted(AGENTS)
+    return list(names)
 
 
 def _row(obs: dict, info: dict, reward: float) -> list[float]:
@@ -238,7 +246,7 @@ def main() -> int:
         ref = load()
         scenarios, named = args.rewrite or [], args.rewrite_agent or []
         keys = {f"{s}|{a}" for s in scenarios for a in agents()}
-        keys |= {k for k in ref if k.split("|")[1] in named}
+        keys |= {f"{s}|{a}" for s in suite("default") for a in named}
         for key in sorted(keys):
             scenario, a = key.split("|")
             ref[key] = record_episode(scenario, a, 0, STEPS)

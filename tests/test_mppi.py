@@ -179,9 +179,16 @@ class ReferenceCycle:
         )  # fmt: skip
         if self.hit.all():
             return None
-        w = np.exp(-(self.cost - self.cost.min()) / p.temperature)
-        w /= w.sum()
-        self.nominal = np.tensordot(w, controls, axes=1)
+        # the weighted mean in one order, the C library's exp (not numpy's SIMD exp or BLAS)
+        best = float(self.cost.min())
+        w = np.array([math.exp(-(c - best) / p.temperature) for c in self.cost])
+        total = 0.0
+        for x in w:
+            total += x
+        w /= total
+        self.nominal = np.zeros_like(self.nominal)
+        for k in range(p.samples):
+            self.nominal += w[k] * controls[k]
         command = self.nominal[0].copy()
         self.nominal[:-1] = self.nominal[1:]
         return command

@@ -174,6 +174,7 @@ class Mppi(Agent):
         )
         k, n = p.samples, p.horizon
         self._cost = np.empty(k)
+        self._weights_k = np.empty(k)  # the samples' exponential weights, normalised
         self._hit = np.empty(k, dtype=np.bool_)
         self._normals = np.empty((k, n))  # u1's standard normals of a cycle
         self._sigma = np.array([p.sigma_u1, p.sigma_u2])
@@ -276,11 +277,8 @@ class Mppi(Agent):
         )
         if self._hit.all():
             return None
-        cost = self._cost
-        w = np.exp(-(cost - cost.min()) / p.temperature)
-        w /= w.sum()
-        self._nominal = np.tensordot(w, controls, axes=1)
-        self.last_cost = float(cost.min())
+        mppi_average(self._cost, p.temperature, controls, self._weights_k, self._nominal)
+        self.last_cost = float(self._cost.min())
         command = self._nominal[0].copy()
         self._nominal[:-1] = self._nominal[1:]  # shift: next cycle starts one step later
         return command
@@ -347,6 +345,33 @@ def mppi_controls(rng, nominal, sigma, lo, hi, normals, controls):
                 u = nominal[t, j] + (z * sigma[j] if k > 0 else 0.0)
                 u = u if u > lo[j] else lo[j]
                 controls[k, t, j] = u if u < hi[j] else hi[j]
+
+
+@njit(cache=True)
+def mppi_average(cost, temperature, controls, w, nominal):
+    """Step 4: ``nominal`` [N, 2] = Σ_k w_k controls[k] / Σ_k w_k, w_k = exp(−(S_k − min S) / λ)
+    (kept in ``w`` [K]), summed over k in order.
+
+    One fixed order of operations, compiled, because the result must not depend on the CPU:
+    numpy's ``exp`` and the BLAS behind ``tensordot`` pick their kernels by the CPU (AVX-512,
+    AVX2, ...) and their last bits differ, and a last bit in the nominal grows over an episode
+    into another drive (OPENBLAS_CORETYPE=Haswell changed 6 of 6 seeded episodes' traces, and
+    their lengths). ``math.exp`` is the C library's, as in every other compiled core."""
+    best = cost[0]
+    for k in range(1, cost.shape[0]):
+        if cost[k] < best:
+            best = cost[k]
+    total = 0.0
+    for k in range(cost.shape[0]):
+        w[k] = math.exp(-(cost[k] - best) / temperature)
+        total += w[k]
+    for k in range(cost.shape[0]):
+        w[k] /= total
+    nominal[:] = 0.0
+    for k in range(cost.shape[0]):
+        for t in range(nominal.shape[0]):
+            for j in range(2):
+                nominal[t, j] += w[k] * controls[k, t, j]
 
 
 @njit(cache=True)
