@@ -63,6 +63,24 @@ def test_shield_effect_counts_the_periods_it_stepped_in():
     assert tables.markdown([], None) == ""
 
 
+def test_by_scenario_sets_every_agent_side_by_side_in_the_runs_order():
+    records = [record("ppo", "LTurn", o, i) for i, o in enumerate(["success", "collision"] * 2)]
+    records += [record("dwa", "LTurn", "stopped", i) for i in range(3)]
+    records += [record("dwa", "Ladder00", "success")]
+    for r, barn in zip(records, [0.2, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.125]):
+        r["barn_score"] = barn
+    scenarios, agents, cells = tables.by_scenario(records)
+    assert scenarios == ["LTurn", "Ladder00"] and agents == ["ppo", "dwa"]
+    assert cells[("LTurn", "ppo")][:2] == (0.5, 0.5) and cells[("LTurn", "ppo")][3] == 4
+    assert cells[("LTurn", "ppo")][2] == pytest.approx(0.1)  # IQM of 0, 0, 0.2, 0.3
+    assert cells[("LTurn", "dwa")][:3] == (0.0, 0.0, 0.0)
+    text = tables.markdown(records, None)
+    assert "| scenario | ppo | dwa |" in text
+    assert "| LTurn | 50% (50% coll.) | 0% |" in text
+    assert "| Ladder00 | – | 100% |" in text  # ppo did not run there
+    assert "| Ladder00 | – | 0.125 |" in text and "| LTurn | 0.100 | 0.000 |" in text
+
+
 def fake_world(value, feasible=True):
     params = {
         "feasible": feasible,

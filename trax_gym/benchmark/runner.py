@@ -21,8 +21,9 @@ A run writes into its output folder:
   ``ladder.png`` when the run has ladder levels; ``difficulty.png`` (success against each
   difficulty metric, :mod:`trax_gym.benchmark.difficulty`) when it has worlds that carry BARN's
   metrics;
-- ``tables.md`` — learned policies on seen and unseen worlds, and agents with and without the
-  shield (:mod:`trax_gym.benchmark.tables`), when the run has either;
+- ``tables.md`` — every agent side by side per scenario (success with collisions, and the
+  BARN score), learned policies on seen and unseen worlds, and agents with and without the
+  shield when the run has them (:mod:`trax_gym.benchmark.tables`);
 - ``report.html`` — all of it to browse offline: sortable, filterable tables, the pictures and a
   replay of each episode (:mod:`trax_gym.benchmark.report`; ``trax-gym report DIR`` rewrites it).
 

@@ -1,5 +1,6 @@
-"""Two comparisons the plain summary does not make: learned policies on seen against unseen
-worlds, and agents with the shield against the same agents without it.
+"""Comparisons the plain summary (a row per agent and scenario) does not make: every agent
+side by side per scenario (success with collisions, and the BARN score), learned policies on
+seen against unseen worlds, and agents with the shield against the same agents without it.
 
 Both read only the run's records and its header (which keeps every agent's parameters as
 used, a policy's training target among them), so ``trax-gym benchmark`` writes them into
@@ -130,9 +131,72 @@ def shield_effect(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def by_scenario(records: list[dict[str, Any]]) -> tuple[list[str], list[str], dict]:
+    """The run as a matrix: (scenarios, agents, {(scenario, agent): (success rate, collision
+    rate, BARN score's IQM over the episodes, episodes)}), scenarios and agents in the order
+    they first appear in the records (the run's order)."""
+    scenarios = list(dict.fromkeys(r["scenario"] for r in records))
+    agents = list(dict.fromkeys(r["agent"] for r in records))
+    cells: dict[tuple[str, str], tuple[float, float, float, int]] = {}
+    for key in {(r["scenario"], r["agent"]) for r in records}:
+        recs = [r for r in records if (r["scenario"], r["agent"]) == key]
+        barn = [float(r.get("barn_score") or 0.0) for r in recs]
+        cells[key] = (
+            float(np.mean([r["outcome"] == "success" for r in recs])),
+            float(np.mean([r["outcome"] == "collision" for r in recs])),
+            float(metrics.iqm(barn)),
+            len(recs),
+        )
+    return scenarios, agents, cells
+
+
+def _matrix(records: list[dict[str, Any]]) -> list[str]:
+    """The two by-scenario tables as Markdown lines."""
+    scenarios, agents, cells = by_scenario(records)
+    head = ["| scenario | " + " | ".join(agents) + " |", "|---|" + "---:|" * len(agents)]
+
+    def success(cell: tuple[float, float, float, int] | None) -> str:
+        if cell is None:
+            return "–"
+        return f"{cell[0]:.0%}" + (f" ({cell[1]:.0%} coll.)" if cell[1] > 0 else "")
+
+    lines = [
+        "## Success by scenario",
+        "",
+        "The share of episodes that arrived, with the share that collided in brackets (the rest "
+        "stopped and called for help, or timed out).",
+        "",
+        *head,
+    ]
+    lines += [
+        f"| {sc} | " + " | ".join(success(cells.get((sc, a))) for a in agents) + " |"
+        for sc in scenarios
+    ]
+    scored = [sc for sc in scenarios if any(cells.get((sc, a), (0, 0, 0.0))[2] > 0 for a in agents)]
+    if scored:
+        lines += [
+            "",
+            "## BARN score by scenario",
+            "",
+            "The interquartile mean over the episodes (0 for a failure); scenarios where every "
+            "agent scores 0 are left out.",
+            "",
+            *head,
+        ]
+        lines += [
+            f"| {sc} | "
+            + " | ".join(f"{cells[(sc, a)][2]:.3f}" if (sc, a) in cells else "–" for a in agents)
+            + " |"
+            for sc in scored
+        ]
+    return [*lines, ""]
+
+
 def markdown(records: list[dict[str, Any]], header: dict[str, Any] | None) -> str:
-    """Both tables as Markdown (an empty string when the run has neither)."""
-    parts = []
+    """The tables as Markdown (an empty string for a run without records)."""
+    if not records:
+        return ""
+    parts = _matrix(records)
     gen = generalisation(records, header)
     if gen:
         parts += [
