@@ -357,10 +357,7 @@ def mppi_average(cost, temperature, controls, w, nominal):
     AVX2, ...) and their last bits differ, and a last bit in the nominal grows over an episode
     into another drive (OPENBLAS_CORETYPE=Haswell changed 6 of 6 seeded episodes' traces, and
     their lengths). ``math.exp`` is the C library's, as in every other compiled core."""
-    best = cost[0]
-    for k in range(1, cost.shape[0]):
-        if cost[k] < best:
-            best = cost[k]
+    best = cost.min()  # exact on any CPU
     total = 0.0
     for k in range(cost.shape[0]):
         w[k] = math.exp(-(cost[k] - best) / temperature)

@@ -137,9 +137,11 @@ def by_scenario(records: list[dict[str, Any]]) -> tuple[list[str], list[str], di
     they first appear in the records (the run's order)."""
     scenarios = list(dict.fromkeys(r["scenario"] for r in records))
     agents = list(dict.fromkeys(r["agent"] for r in records))
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in records:
+        groups.setdefault((r["scenario"], r["agent"]), []).append(r)
     cells: dict[tuple[str, str], tuple[float, float, float, int]] = {}
-    for key in {(r["scenario"], r["agent"]) for r in records}:
-        recs = [r for r in records if (r["scenario"], r["agent"]) == key]
+    for key, recs in groups.items():
         barn = [float(r.get("barn_score") or 0.0) for r in recs]
         cells[key] = (
             float(np.mean([r["outcome"] == "success" for r in recs])),
